@@ -83,6 +83,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_set(r)
     r.add_argument("--stats", help="write compute-time statistics (JSON) here at exit")
     r.add_argument("--parent-pid", type=int, help="exit when this parent process is gone")
+    r.add_argument("--controller", default="", metavar="NAME",
+                   help="with [controllers.NAME] tables: run as controller NAME (its params and frames)")
     csub.add_parser("list", help="list the known control laws: name, where it comes from, summary")
     i = csub.add_parser("info", help="a law's parameters (name, default, unit, meaning) and signals")
     i.add_argument("law", help="law name (see `hil controller list`)")
@@ -158,9 +160,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
         overrides.append(f"scenario.duration_s={args.duration}")
     rig = load_rig(resolve_rig_config(args.rig), overrides)
     c = rig.config
+    from hil.config.controllers import describe_controllers
+
     print(f"hil run {rig.path.name}: {c.plant.fmu or c.plant.kind} step {c.plant.step_s * 1e3:g} ms, "
-          f"{'law' if c.controller.launch == 'child' else 'external controller'} {c.controller.display_name} "
-          f"every {c.controller.period_s * 1e3:g} ms, clock {c.clock.mode}, "
+          f"{describe_controllers(c)} every {c.controller.period_s * 1e3:g} ms, clock {c.clock.mode}, "
           f"{c.scenario.duration_s:g} s", file=sys.stderr)
     # In a terminal the web viewer outlives the run (a short run would be over before the page
     # loaded): this process starts it and the run streams to it; never in a script, a campaign
@@ -200,13 +203,12 @@ def _cmd_fault(args: argparse.Namespace) -> int:
 
 
 def _cmd_check(args: argparse.Namespace) -> int:
+    from hil.config.controllers import describe_controllers
     from hil.config.load import load_rig
     from hil.shipped import resolve_rig_config
 
     rig = load_rig(resolve_rig_config(args.rig), args.overrides)
-    cc = rig.config.controller
-    who = f"law {cc.law}" if cc.launch == "child" else f"external controller {cc.display_name}"
-    print(f"{rig.path}: ok ({rig.config.plant.fmu or rig.config.plant.kind}, {who})")
+    print(f"{rig.path}: ok ({rig.config.plant.fmu or rig.config.plant.kind}, {describe_controllers(rig.config)})")
     if rig.layout_dbc is not None:
         f = rig.config.frames
         print(f"  frames derived (bus.dbc = 'auto'): {len(f.sensors)} sensor, {len(f.setpoints)} setpoint, "
@@ -265,7 +267,8 @@ def _cmd_controller(args: argparse.Namespace) -> int:
     from hil.controllers.runtime import run_controller
     from hil.shipped import resolve_rig_config
 
-    return run_controller(args.law, str(resolve_rig_config(args.rig)), args.overrides, args.stats, args.parent_pid)
+    return run_controller(args.law, str(resolve_rig_config(args.rig)), args.overrides, args.stats, args.parent_pid,
+                          controller=args.controller)
 
 
 def _cmd_report(args: argparse.Namespace) -> int:

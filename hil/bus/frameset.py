@@ -121,6 +121,22 @@ class FrameSet:
                 return False
         return True
 
+    def complete_frames(self, seq: int, first: int, stop: int) -> bool:
+        """True when frames ``first`` to ``stop - 1`` (one controller's) have counter ``seq``."""
+        seqs = self._seq
+        for i in range(first, stop):
+            if seqs[i] != seq:
+                return False
+        return True
+
+    def frame_index(self, key: int) -> int:
+        """The position of the frame with this ID word in the set."""
+        return self._index_of_id[key]
+
+    def slot(self, i: int) -> slice:
+        """Where frame ``i``'s signals are in ``values``."""
+        return self._slots[i]
+
     def reset(self) -> None:
         """Forget which counters were received (a new run)."""
         for i in range(len(self._seq)):
@@ -128,7 +144,8 @@ class FrameSet:
 
 
 class RoleFrames(NamedTuple):
-    """The frame sets of a rig config, by role; ``start`` is None if the DBC has no start frame."""
+    """The frame sets of a rig config, by role; ``start`` is None if the DBC has no start frame.
+    With several controllers ``commands`` and ``status`` hold the frames of all of them."""
 
     sensors: FrameSet
     setpoints: FrameSet
@@ -149,8 +166,12 @@ def role_frames(db, config, profile: E2EProfile, *, source: str = "DBC",
         return FrameSet(db, names, fd=fd, profile=profile, sessionless=sessionless, source=source,
                         nonfinite_ok=nonfinite_ok)
 
+    from hil.config.controllers import controller_specs
+
     names = {m.name for m in db.messages}
+    # several controllers: every one's command frames, in config order, and every one's status frame
+    status = [spec.status_frame for spec in controller_specs(config)]
     return RoleFrames(make(fr.sensors), make(fr.setpoints), make(fr.commands, nonfinite_ok=nonfinite_commands),
-                      make([fr.status]),
+                      make(status),
                       make([fr.start], sessionless=True) if fr.start in names else None,
                       make([fr.stop]) if fr.stop in names else None)

@@ -9,6 +9,8 @@ docs/protocol.md, "Derived layout":
   (i < 32, so the first two are the shipped 0x100 and 0x101); command frames 0x200 + i (i < 16);
   ``CTRL_STATUS`` 0x210. A role that needs several frames continues ``RIG_SENSORS``,
   ``RIG_SENSORS_2``, ``RIG_SENSORS_3``, ...
+- several controllers (``[controllers.<name>]``): controller j sends ``<NAME>_COMMAND[_n]`` (the
+  command IDs from 0x200 on, controller by controller) and ``<NAME>_STATUS`` at 0x210 + j;
 - every frame starts with ``seq`` (uint16) and ``crc`` (uint16); the payload follows from byte 4
   in the signals' order, each signal byte-aligned and little endian;
 - types (:func:`signal_of`): a Real is an IEEE float32; an Integer or Enumeration the smallest
@@ -27,8 +29,8 @@ from __future__ import annotations
 
 import os
 from collections import OrderedDict
-from collections.abc import Sequence
-from dataclasses import dataclass, field
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import cantools.database
@@ -224,28 +226,45 @@ def _split(role: str, signals: Sequence[LayoutSignal], capacity: int) -> list[li
 
 
 def _role_frames(role: str, signals: Sequence[LayoutSignal], *, fd: bool, mac: bool, base: int, stride: int,
-                 sender: str, receiver: str, cycle_time_ms: int | None) -> list[LayoutFrame]:
+                 sender: str, receiver: str, cycle_time_ms: int | None, name: str | None = None,
+                 first: int = 0) -> list[LayoutFrame]:
+    """The frames of one role (or one controller's commands: ``name``, from ID slot ``first``)."""
     groups = _split(role, signals, _capacity(fd, mac)) if signals else []
-    if len(groups) > MAX_FRAMES[role]:
+    if first + len(groups) > MAX_FRAMES[role]:
         hint = "" if fd else " (a classical frame carries 4 payload bytes: set bus.fd = true)"
-        raise CodecError(f"the {role} need {len(groups)} frames, the derived layout has IDs for "
+        raise CodecError(f"the {role} need {first + len(groups)} frames, the derived layout has IDs for "
                          f"{MAX_FRAMES[role]}{hint}")
-    name = ROLE_NAMES[role]
-    return [LayoutFrame(name if i == 0 else f"{name}_{i + 1}", base + stride * i, sender, [receiver], group, fd=fd,
-                        cycle_time_ms=cycle_time_ms, comment=_COMMENTS[role])
+    name = name or ROLE_NAMES[role]
+    return [LayoutFrame(name if i == 0 else f"{name}_{i + 1}", base + stride * (first + i), sender, [receiver],
+                        group, fd=fd, cycle_time_ms=cycle_time_ms, comment=_COMMENTS[role])
             for i, group in enumerate(groups)]
 
 
 def layout_frames(sensors: Sequence[LayoutSignal], setpoints: Sequence[LayoutSignal],
-                  commands: Sequence[LayoutSignal], *, fd: bool = True, mac: bool = False,
+                  commands: Sequence[LayoutSignal] | Mapping[str, Sequence[LayoutSignal]], *, fd: bool = True,
+                  mac: bool = False,
                   cycle_time_ms: int | None = None) -> tuple[list[LayoutFrame], dict[str, list[str]]]:
     """The frames of a rig with these signals per role, and the message names per role
-    (``start``, ``stop``, ``sensors``, ``setpoints``, ``commands``, ``status``)."""
-    for role, signals in (("sensors", sensors), ("commands", commands)):
+    (``start``, ``stop``, ``sensors``, ``setpoints``, ``commands``, ``status``).
+
+    ``commands`` as a mapping: several controllers, by frame name prefix (``JOINT1``), each with
+    its command frames ``<PREFIX>_COMMAND[_n]`` (IDs from 0x200 on, in order) and its status frame
+    ``<PREFIX>_STATUS`` (0x210 + its position); the roles then also hold ``commands:<PREFIX>`` and
+    ``status:<PREFIX>``, and ``status`` lists every status frame."""
+    several = isinstance(commands, Mapping)
+    by_prefix = {p: list(sig) for p, sig in commands.items()} if several else {"CTRL": list(commands)}
+    if not sensors:
+        raise CodecError("the derived layout needs at least one sensors signal")
+    for prefix, signals in by_prefix.items():
         if not signals:
-            raise CodecError(f"the derived layout needs at least one {role} signal")
+            raise CodecError("the derived layout needs at least one commands signal"
+                             + (f" for controller {prefix}" if several else ""))
+    if len(by_prefix) > MAX_FRAMES["commands"]:
+        raise CodecError(f"{len(by_prefix)} controllers: the derived layout has status frame IDs for "
+                         f"{MAX_FRAMES['commands']}")
     names: set[str] = {SEQ_SIGNAL, CRC_SIGNAL}
-    for role, signals in (("sensors", sensors), ("setpoints", setpoints), ("commands", commands)):
+    all_commands = [s for signals in by_prefix.values() for s in signals]
+    for role, signals in (("sensors", sensors), ("setpoints", setpoints), ("commands", all_commands)):
         for s in signals:
             if s.name in names:
                 raise CodecError(f"{role} signal {s.name!r}: the name is used twice or reserved (seq, crc)")
@@ -268,14 +287,30 @@ def layout_frames(sensors: Sequence[LayoutSignal], setpoints: Sequence[LayoutSig
                                  receiver=CONTROLLER_NODE, **common)
     setpoint_frames = _role_frames("setpoints", setpoints, base=SETPOINTS_BASE, stride=ID_STRIDE,
                                    sender=RIG_NODE, receiver=CONTROLLER_NODE, **common)
-    command_frames = _role_frames("commands", commands, base=COMMANDS_BASE, stride=1, sender=CONTROLLER_NODE,
-                                  receiver=RIG_NODE, **common)
-    status_frame = LayoutFrame(ROLE_NAMES["status"], STATUS_ID, CONTROLLER_NODE, [RIG_NODE], status, fd=fd,
-                               comment=_COMMENTS["status"])
-    frames = [start, stop, *sensor_frames, *setpoint_frames, *command_frames, status_frame]
+    command_frames: list[LayoutFrame] = []
+    status_frames: list[LayoutFrame] = []
+    per_controller: dict[str, list[str]] = {}
+    for j, (prefix, signals) in enumerate(by_prefix.items()):
+        node = f"{prefix}" if several else CONTROLLER_NODE
+        own = _role_frames("commands", signals, base=COMMANDS_BASE, stride=1, sender=node, receiver=RIG_NODE,
+                           name=f"{prefix}_COMMAND", first=len(command_frames), **common)
+        status_frame = LayoutFrame(f"{prefix}_STATUS", STATUS_ID + j, node, [RIG_NODE], status, fd=fd,
+                                   comment=_COMMENTS["status"])
+        command_frames += own
+        status_frames.append(status_frame)
+        per_controller[f"commands:{prefix}"] = [f.name for f in own]
+        per_controller[f"status:{prefix}"] = [status_frame.name]
+    if several:  # every controller reads the rig's frames
+        receivers = list(by_prefix)
+        start, stop = (replace(f, receivers=receivers) for f in (start, stop))
+        sensor_frames, setpoint_frames = ([replace(f, receivers=receivers) for f in group]
+                                          for group in (sensor_frames, setpoint_frames))
+    frames = [start, stop, *sensor_frames, *setpoint_frames, *command_frames, *status_frames]
     roles = {"start": [start.name], "stop": [stop.name], "sensors": [f.name for f in sensor_frames],
              "setpoints": [f.name for f in setpoint_frames], "commands": [f.name for f in command_frames],
-             "status": [status_frame.name]}
+             "status": [f.name for f in status_frames]}
+    if several:
+        roles.update(per_controller)
     return frames, roles
 
 

@@ -113,10 +113,14 @@ def _in_range(p: Problems, key: str, value: float, lo: float, hi: float, unit: s
 def _check_timing(rig: LoadedRig, p: Problems) -> None:
     c = rig.config
     step_ok = _in_range(p, "plant.step_s", c.plant.step_s, STEP_S_MIN, STEP_S_MAX)
-    period_ok = _in_range(p, "controller.period_s", c.controller.period_s, STEP_S_MIN, STEP_S_MAX)
+    from hil.config.controllers import controller_specs
+
+    specs = controller_specs(c)
+    ck = specs[0].key  # several controllers share one period (hil.config.controllers)
+    period_ok = _in_range(p, f"{ck}.period_s", c.controller.period_s, STEP_S_MIN, STEP_S_MAX)
     if step_ok and period_ok and not is_multiple(c.controller.period_s, c.plant.step_s):
         p.add(
-            "controller.period_s",
+            f"{ck}.period_s",
             f"a whole multiple of plant.step_s = {c.plant.step_s} s",
             f"{c.controller.period_s} s (ratio {c.controller.period_s / c.plant.step_s:.6g})",
         )
@@ -129,7 +133,9 @@ def _check_timing(rig: LoadedRig, p: Problems) -> None:
     if not 0.0 < c.clock.command_window <= 1.0:
         p.add("clock.command_window", "a fraction in (0, 1]", c.clock.command_window)
     _in_range(p, "clock.command_timeout_s", c.clock.command_timeout_s, COMMAND_TIMEOUT_S_MIN, COMMAND_TIMEOUT_S_MAX)
-    _in_range(p, "controller.ready_timeout_s", c.controller.ready_timeout_s, READY_TIMEOUT_S_MIN, READY_TIMEOUT_S_MAX)
+    for spec in specs:
+        _in_range(p, f"{spec.key}.ready_timeout_s", spec.config.ready_timeout_s, READY_TIMEOUT_S_MIN,
+                  READY_TIMEOUT_S_MAX)
     if not SPEED_MIN <= rig.clock.speed <= SPEED_MAX:
         p.add("clock.mode", f"'scaled:F' with F from {SPEED_MIN:g} to {SPEED_MAX:g}", repr(c.clock.mode))
     if c.clock.overrun_limit < 0:
@@ -344,28 +350,34 @@ class FrameRoles:
         self.sensors: list[str] = []
         self.setpoints: list[str] = []
         self.commands: list[str] = []
+        #: the command signals of each controller, by its config key (``controller``, ``controllers.<name>``)
+        self.commands_of: dict[str, list[str]] = {}
 
 
 def _derive(rig: LoadedRig, p: Problems):
-    """The derived layout's database (``bus.dbc`` = "auto"); ``[frames]`` is set to its messages."""
+    """The derived layout's database (``bus.dbc`` = "auto"); ``[frames]`` is set to its messages
+    (and each of several controllers' ``command_frames`` / ``status_frame`` to its own)."""
+    from hil.config.controllers import controller_specs
     from hil.config.derive import derive_layout
     from hil.config.schema import FramesConfig
     from hil.controllers.registry import LAWS
     from hil.errors import CodecError, FmuError
 
     c = rig.config
-    if any(prob.key == "plant" or prob.key.startswith(("plant.", "controller.")) for prob in p):
-        return None  # the layout follows from the plant and the law: their problems come first
-    law = None
-    if not c.controller.law and c.controller.launch == "child":
-        return None  # no law to derive from: the law check says so
-    if c.controller.law:
-        try:
-            law = LAWS.load(c.controller.law)(c.controller.params, c.controller.period_s)
-        except Exception:  # noqa: BLE001 - the law check reports it
-            return None
+    if any(prob.key == "plant" or prob.key.startswith(("plant.", "controller")) for prob in p):
+        return None  # the layout follows from the plant and the laws: their problems come first
+    specs = controller_specs(c)
+    for spec in specs:
+        cc = spec.config
+        if not cc.law and cc.launch == "child":
+            return None  # no law to derive from: the law check says so
+        if cc.law:
+            try:
+                LAWS.load(cc.law)(cc.params, cc.period_s)
+            except Exception:  # noqa: BLE001 - the law check reports it
+                return None
     try:
-        layout = derive_layout(rig, law)
+        layout = derive_layout(rig)
     except (CodecError, FmuError) as exc:
         p.add("bus.dbc", "a frame layout the rig can derive (bus.dbc = 'auto')", str(exc))
         return None
@@ -373,6 +385,10 @@ def _derive(rig: LoadedRig, p: Problems):
     rig.layout_dbc = layout.dbc
     c.frames = FramesConfig(sensors=roles["sensors"], setpoints=roles["setpoints"], commands=roles["commands"],
                             status=roles["status"][0], start=roles["start"][0], stop=roles["stop"][0])
+    if c.controllers:
+        for spec in specs:
+            spec.config.command_frames = list(roles[f"commands:{spec.frame_prefix}"])
+            spec.config.status_frame = roles[f"status:{spec.frame_prefix}"][0]
     return layout.database()
 
 
@@ -396,14 +412,20 @@ def _check_dbc(rig: LoadedRig, p: Problems) -> FrameRoles | None:
         except CodecError as exc:
             p.add("bus.dbc", "a valid DBC file", str(exc))
             return None
+    from hil.config.controllers import controller_specs
+
     c = rig.config
     dbc_name = dbc_label(rig)
     roles = FrameRoles()
-    by_role = {"frames.sensors": (c.frames.sensors, roles.sensors),
-               "frames.setpoints": (c.frames.setpoints, roles.setpoints),
-               "frames.commands": (c.frames.commands, roles.commands)}
+    specs = controller_specs(c)
+    several = len(specs) > 1
+    by_role = [("frames.sensors", c.frames.sensors, roles.sensors),
+               ("frames.setpoints", c.frames.setpoints, roles.setpoints)]
+    for spec in specs:
+        roles.commands_of[spec.key] = own = []
+        by_role.append((f"{spec.key}.command_frames" if several else "frames.commands", spec.command_frames, own))
     names_in_db = [m.name for m in db.messages]
-    for key, (message_names, out) in by_role.items():
+    for key, message_names, out in by_role:
         for mname in message_names:
             try:
                 msg = db.get_message_by_name(mname)
@@ -415,11 +437,20 @@ def _check_dbc(rig: LoadedRig, p: Problems) -> FrameRoles | None:
                 if e2e not in sig_names:
                     p.add(key, f"message {mname} with the E2E signal {e2e!r}", f"signals {sig_names}")
             out.extend(payload_signal_names(msg))
-    for key, mname in (("frames.status", c.frames.status), ("frames.start", c.frames.start)):
+    writer: dict[str, str] = {}
+    for spec in specs:
+        for sig in roles.commands_of[spec.key]:
+            if sig in writer:  # two controllers would drive one plant input
+                p.add(f"{spec.key}.command_frames", f"frames with plant inputs no other controller commands "
+                      f"({sig!r} is in {writer[sig]}'s frames too)", repr(list(spec.command_frames)))
+            writer[sig] = spec.key
+            roles.commands.append(sig)
+    status_keys = [(f"{s.key}.status_frame" if several else "frames.status", s.status_frame) for s in specs]
+    for key, mname in (*status_keys, ("frames.start", c.frames.start)):
         try:
             msg = db.get_message_by_name(mname)
         except KeyError:
-            if key == "frames.status":
+            if key != "frames.start":
                 p.add(key, f"a message of {dbc_name} ({', '.join(names_in_db)})", repr(mname))
             continue  # a missing start frame: see _check_e2e
         sig_names = [sig.name for sig in msg.signals]
@@ -465,7 +496,10 @@ def _check_e2e(rig: LoadedRig, db, p: Problems) -> None:
     from hil.errors import CodecError
 
     c = rig.config
-    names = [*c.frames.sensors, *c.frames.setpoints, *c.frames.commands, c.frames.status]
+    from hil.config.controllers import controller_specs
+
+    names = [*c.frames.sensors, *c.frames.setpoints, *c.frames.commands,
+             *(s.status_frame for s in controller_specs(c))]
     if any(m.name == c.frames.stop for m in db.messages):
         names.append(c.frames.stop)
     if any(m.name == c.frames.start for m in db.messages):
@@ -528,42 +562,51 @@ def _reason(exc: Exception) -> str:
 
 
 def _check_law(rig: LoadedRig, p: Problems, roles: FrameRoles | None) -> None:
+    """Each controller's law: it loads, takes its parameters and finds its signals in the frames."""
+    from hil.config.controllers import controller_specs
+
+    specs = controller_specs(rig.config)
+    for spec in specs:
+        _check_one_law(rig, p, roles, spec, several=len(specs) > 1)
+
+
+def _check_one_law(rig: LoadedRig, p: Problems, roles: FrameRoles | None, spec, *, several: bool) -> None:
     from hil.controllers.registry import LAWS
     from hil.errors import PluginError
     from hil.registry import UnknownName
 
-    c = rig.config
-    cc = c.controller
+    cc, k = spec.config, spec.key
+    frames_key = f"{k}.command_frames" if several else "frames.commands"
+    commands = roles.commands_of.get(k, roles.commands) if roles is not None else []
     if cc.counter == "free" and not rig.clock.paced:
-        p.add("controller.counter", "'echo' in lockstep (the rig waits for the command that echoes step k; "
+        p.add(f"{k}.counter", "'echo' in lockstep (the rig waits for the command that echoes step k; "
               "'free', the ECU mode, needs clock.mode realtime or scaled)", repr(cc.counter))
     if not cc.law:
-        if cc.launch == "child" and not any(prob.key == "controller" for prob in p):  # (a missing table: said)
-            p.add("controller.law", f"a law for hil run to start ({', '.join(LAWS.names())}), or "
-                  "controller.launch = 'external' for a controller of your own on the bus", "none")
+        if cc.launch == "child" and not any(prob.key == k for prob in p):  # (a missing table: said)
+            p.add(f"{k}.law", f"a law for hil run to start ({', '.join(LAWS.names())}), or "
+                  f"{k}.launch = 'external' for a controller of your own on the bus", "none")
         elif roles is not None:
             for s in cc.setpoints:
                 if s not in roles.setpoints:
-                    p.add("controller.setpoints", f"setpoint signals of the frames ({', '.join(roles.setpoints)})",
+                    p.add(f"{k}.setpoints", f"setpoint signals of the frames ({', '.join(roles.setpoints)})",
                           repr(s))
             for s in cc.commands:
-                if s not in roles.commands:
-                    p.add("controller.commands", f"command signals of the frames ({', '.join(roles.commands)})",
-                          repr(s))
+                if s not in commands:
+                    p.add(f"{k}.commands", f"command signals of its frames ({', '.join(commands)})", repr(s))
         return
     try:
-        cls = LAWS.load(c.controller.law)
+        cls = LAWS.load(cc.law)
     except UnknownName as exc:
-        p.add("controller.law", f"a known law ({', '.join(LAWS.names())})", repr(c.controller.law))
+        p.add(f"{k}.law", f"a known law ({', '.join(LAWS.names())})", repr(cc.law))
         del exc
         return
     except PluginError as exc:  # registered, but its package does not load
-        p.add("controller.law", "a law that loads", str(exc))
+        p.add(f"{k}.law", "a law that loads", str(exc))
         return
     try:
-        law = cls(c.controller.params, c.controller.period_s)
+        law = cls(cc.params, cc.period_s)
     except Exception as exc:  # noqa: BLE001 - whatever the law's constructor refuses is a parameter problem
-        p.add("controller.params", f"parameters law {c.controller.law!r} accepts", _reason(exc))
+        p.add(f"{k}.params", f"parameters law {cc.law!r} accepts", _reason(exc))
         return
     if roles is None:
         return
@@ -571,16 +614,15 @@ def _check_law(rig: LoadedRig, p: Problems, roles: FrameRoles | None) -> None:
                             ("setpoint_names", roles.setpoints, "frames.setpoints")):
         for s in getattr(law, attr):
             if s not in have:
-                p.add(key, f"a signal {s!r} (law {c.controller.law!r} reads it)", f"signals {have}")
-    for s in roles.commands:
+                p.add(key, f"a signal {s!r} (law {cc.law!r} of {spec.key} reads it)" if several else
+                      f"a signal {s!r} (law {cc.law!r} reads it)", f"signals {have}")
+    for s in commands:
         # an external controller commands what the frames carry; the law only names its part
-        if s not in law.command_names and c.controller.launch != "external":
-            p.add("frames.commands", f"signals law {c.controller.law!r} writes ({', '.join(law.command_names)})",
-                  repr(s))
+        if s not in law.command_names and cc.launch != "external":
+            p.add(frames_key, f"signals law {cc.law!r} writes ({', '.join(law.command_names)})", repr(s))
     for s in law.command_names:
-        if s not in roles.commands:
-            p.add("frames.commands", f"a signal {s!r} (law {c.controller.law!r} writes it)",
-                  f"signals {roles.commands}")
+        if s not in commands:
+            p.add(frames_key, f"a signal {s!r} (law {cc.law!r} writes it)", f"signals {commands}")
 
 
 def _check_fmu(rig: LoadedRig, p: Problems) -> None:

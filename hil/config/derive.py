@@ -6,7 +6,7 @@ in which role, with their types and units, handed to :mod:`hil.bus.layout`.
   ``controller.setpoints``), then ``<x>_ref`` of every other ``scenario.reference.<x>``;
 - commands: ``controller.commands`` if given, else what the law writes (``law.command_names``);
   for ``launch = "external"`` every plant input the scenario does not drive (the external
-  controller commands them all);
+  controller commands them all); several controllers: each one's, in its own frames;
 - the status and start frames as docs/protocol.md says.
 
 Types and units come from the plant: an FMU's model description through
@@ -76,36 +76,74 @@ def plant_signals(rig: LoadedRig) -> dict[str, SignalInfo]:
 
 def derive_layout(rig: LoadedRig, law=None) -> RigLayout:
     """The derived frame layout of ``rig`` (see the module docstring); ``law`` is the configured
-    law object if the caller has one. ``CodecError`` says why it cannot be derived."""
-    c = rig.config
-    cc = c.controller
-    if law is None and cc.law:
-        from hil.controllers.registry import LAWS
+    law object if the caller has one (one controller). ``CodecError`` says why it cannot be
+    derived. Several controllers (``[controllers.<name>]``) each get their own command and
+    status frames; the setpoints are what any of their laws reads."""
+    from hil.config.controllers import controller_specs
 
-        law = LAWS.load(cc.law)(cc.params, cc.period_s)
+    c = rig.config
+    specs = controller_specs(c)
+    laws = [law if len(specs) == 1 and law is not None else _law_of(s.config) for s in specs]
     infos = plant_signals(rig)
     sensors = [signal_of(infos[n]) for n in c.plant.outputs]
-    refs = list(law.setpoint_names) if law is not None else list(cc.setpoints)
+    refs: list[str] = []
+    for spec, spec_law in zip(specs, laws, strict=True):
+        refs += [r for r in (spec_law.setpoint_names if spec_law is not None else spec.config.setpoints)
+                 if r not in refs]
     refs += [f"{base}_ref" for base in c.scenario.reference if f"{base}_ref" not in refs]
     setpoints = setpoint_signals(refs, lambda base: (infos[base].unit or "") if base in infos else "")
-    if cc.commands:
-        command_names = list(cc.commands)
-    elif cc.launch == "external" or law is None:
-        command_names = [n for n in c.plant.inputs if n not in c.scenario.disturbance]
-    else:
-        command_names = list(law.command_names)
-    commands = []
-    for name in command_names:
-        info = infos.get(name)
-        if info is None or info.role != "input":
-            raise CodecError(f"controller {cc.display_name!r} writes {name!r}, which is not a plant input "
-                             f"(plant.inputs: {', '.join(c.plant.inputs)})")
-        commands.append(signal_of(info))
+    several = len(specs) > 1
+    commands = {spec.frame_prefix: _command_signals(rig, spec, spec_law, infos, several=several)
+                for spec, spec_law in zip(specs, laws, strict=True)}
+    writer: dict[str, str] = {}
+    for spec in specs:
+        for sig in commands[spec.frame_prefix]:
+            if sig.name in writer:
+                raise CodecError(f"{writer[sig.name]} and {spec.key} both command {sig.name!r}: one plant input "
+                                 "has one controller (two writers would fight over it)")
+            writer[sig.name] = spec.key
     period_ms = c.controller.period_s * 1e3
     cycle_ms = round(period_ms) if abs(period_ms - round(period_ms)) < 1e-9 and 1 <= period_ms <= 65535 else None
-    frames, roles = layout_frames(sensors, setpoints, commands, fd=c.bus.fd, mac=c.bus.e2e == "mac",
-                                  cycle_time_ms=cycle_ms)
+    frames, roles = layout_frames(sensors, setpoints, commands if several else commands["CTRL"],
+                                  fd=c.bus.fd, mac=c.bus.e2e == "mac", cycle_time_ms=cycle_ms)
     source = Path(str(rig.fmu_path or c.plant.fmu)).name if c.plant.kind == "fmu" else f"the {c.plant.kind} drive"
-    who = f"law {cc.law}" if cc.law else f"external controller {cc.display_name}"
+    cc = c.controller
+    if several:
+        who = f"controllers {', '.join(s.name for s in specs)}"
+    else:
+        who = f"law {cc.law}" if cc.law else f"external controller {cc.display_name}"
     comment = f"hil rig frames of {c.name or rig.path.stem}, derived from {source} and {who}"
     return RigLayout(tuple(frames), roles, dbc_text(build_database(frames, bus_comment=comment)))
+
+
+def _law_of(cc):
+    """The law object of a controller config (None: an external controller without a law)."""
+    if not cc.law:
+        return None
+    from hil.controllers.registry import LAWS
+
+    return LAWS.load(cc.law)(cc.params, cc.period_s)
+
+
+def _command_signals(rig: LoadedRig, spec, law, infos: dict[str, SignalInfo], *, several: bool) -> list[LayoutSignal]:
+    """What one controller commands: ``commands`` if given, else its law's. The rig's one
+    external controller commands every plant input the scenario does not drive; one of several
+    commands its law's (or, without a law, must say which)."""
+    c, cc = rig.config, spec.config
+    if cc.commands:
+        names = list(cc.commands)
+    elif law is not None and (cc.launch == "child" or several):
+        names = list(law.command_names)
+    elif several:
+        raise CodecError(f"controller {spec.name!r}: an external controller without a law names the plant inputs "
+                         f"it commands ({spec.key}.commands)")
+    else:
+        names = [n for n in c.plant.inputs if n not in c.scenario.disturbance]
+    out = []
+    for name in names:
+        info = infos.get(name)
+        if info is None or info.role != "input":
+            raise CodecError(f"controller {spec.name!r} writes {name!r}, which is not a plant input "
+                             f"(plant.inputs: {', '.join(c.plant.inputs)})")
+        out.append(signal_of(info))
+    return out

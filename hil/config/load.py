@@ -181,6 +181,9 @@ def load_rig(
     check_nesting(raw, str(path))
     problems = Problems(str(path))
     config: RigConfig = load_dataclass(RigConfig, raw, "", problems)
+    from hil.config.controllers import normalize as normalize_controllers
+
+    normalize_controllers(config, raw, problems, derived=config.bus.dbc in ("", DERIVED_DBC))
     if config.sensor_model.seed is None:  # the top-level seed drives the sensor model unless it names its own
         config.sensor_model.seed = config.seed
     clock = parse_clock_mode(config.clock.mode)

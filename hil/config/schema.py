@@ -118,6 +118,11 @@ class ControllerConfig:
     #: every clock mode) or "free" (ECU mode, realtime/scaled only: the ECU's own free-running
     #: counter; the rig applies the newest valid command and measures its age)
     counter: Literal["echo", "free"] = "echo"
+    #: ``[controllers.<name>]`` only: the DBC messages this controller sends (a derived layout
+    #: names them ``<NAME>_COMMAND``, ``<NAME>_COMMAND_2``, ... and ``<NAME>_STATUS``); the single
+    #: ``[controller]`` names its frames in ``[frames]``
+    command_frames: list[str] = field(default_factory=list)
+    status_frame: str = ""
 
     @property
     def display_name(self) -> str:
@@ -265,6 +270,8 @@ class FaultConfig:
     frame_id: int | None = None
     #: plant.parameter: a tunable parameter of the FMU
     parameter: str = ""
+    #: controller.*: which of several controllers (``[controllers.<name>]``; default the first)
+    controller: str = ""
     # -- trigger
     #: "auto": the keys below switch it; "manual": off until switched by hand (``hil fault``); any
     #: fault can be switched by hand during a run
@@ -358,7 +365,11 @@ class RigConfig:
 
     plant: PlantConfig
     scenario: ScenarioConfig
-    controller: ControllerConfig
+    #: the one controller; with ``[controllers.<name>]`` instead, what they share (period, counter
+    #: mode, name list), filled in by ``hil.config.controllers.normalize``
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    #: several controllers, each its own process with its own command and status frames
+    controllers: dict[str, ControllerConfig] = field(default_factory=dict)
     name: str = ""
     description: str = ""
     #: drives every random source of a run (sensor noise, fault randomness); an explicit

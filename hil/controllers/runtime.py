@@ -38,6 +38,21 @@ from hil.errors import HilError
 from hil.percentiles import percentiles_us
 from hil.realtime import apply_in_controller
 
+
+def select_controller(rig: LoadedRig, name: str) -> None:
+    """Make ``rig`` the view of controller ``name`` (``[controllers.<name>]``); ``ConfigError``
+    naming the tables there are when the name is none of them, or missing with several."""
+    from hil.config.controllers import select
+    from hil.errors import ConfigError, ConfigProblem
+
+    try:
+        select(rig.config, name)
+    except KeyError:
+        tables = ", ".join(rig.config.controllers) or "none: the rig has one [controller]"
+        raise ConfigError(ConfigProblem(str(rig.path), "--controller", f"one of its [controllers.<name>] ({tables})",
+                                        repr(name) if name else "nothing")) from None
+
+
 READY_INTERVAL_S = 0.05
 HEARTBEAT_INTERVAL_S = 0.1
 MAX_TIMING_SAMPLES = 1 << 20
@@ -46,9 +61,12 @@ MAX_TIMING_SAMPLES = 1 << 20
 class ControllerRuntime:
     """Runs one law against the rig's frames until stopped."""
 
-    def __init__(self, rig: LoadedRig, law_name: str | None = None, parent_pid: int | None = None):
+    def __init__(self, rig: LoadedRig, law_name: str | None = None, parent_pid: int | None = None,
+                 process_name: str = ""):
         c = rig.config
         self.rig = rig
+        #: one of several controllers: its table name (its recording file is named after it)
+        self.process_name = process_name
         self.law_name = law_name or c.controller.law
         law_cls = LAWS.load(self.law_name)
         self.law: ControlLaw = law_cls(c.controller.params, c.controller.period_s)
@@ -102,7 +120,8 @@ class ControllerRuntime:
             return None
         from hil.telemetry.run import start_child_telemetry
 
-        return start_child_telemetry(self.law_name, {"controller": names})
+        # one recording file per controller process: several of one law are told apart by name
+        return start_child_telemetry(self.process_name or self.law_name, {"controller": names})
 
     def request_stop(self, *_: object) -> None:
         self._stop = True
@@ -247,10 +266,12 @@ class ControllerRuntime:
 
 
 def run_controller(law: str | None, rig_path: str, overrides: list[str], stats_path: str | None,
-                   parent_pid: int | None = None) -> int:
-    """Entry of ``hil controller run``; returns the process exit status."""
+                   parent_pid: int | None = None, *, controller: str = "") -> int:
+    """Entry of ``hil controller run``; returns the process exit status. ``controller``: which
+    ``[controllers.<name>]`` this process is (its law's params and its frames)."""
     rig = load_rig(rig_path, overrides, check_external=True, build_fmu=False)
-    runtime = ControllerRuntime(rig, law, parent_pid)
+    select_controller(rig, controller)
+    runtime = ControllerRuntime(rig, law, parent_pid, process_name=controller)
     signal.signal(signal.SIGTERM, runtime.request_stop)
     signal.signal(signal.SIGINT, runtime.request_stop)
     status = 0

@@ -14,6 +14,7 @@ from pathlib import Path
 from hil.bus.e2e import E2EChecker, E2EStatus
 from hil.bus.frameset import PROTOCOL_VERSION, FrameSet, RoleFrames
 from hil.bus.layout import END_REASONS
+from hil.config.controllers import controller_specs
 
 __all__ = ["BUS_JSON_NAME", "DIAGNOSE_AFTER_S", "STOP_REPEATS", "RejectionWatch", "send_end_of_run", "write_bus_json"]
 
@@ -70,6 +71,10 @@ def write_bus_json(run_dir: Path, rig, channel: str, frames: RoleFrames, *, dbc:
             "status": frames.status.codecs[0].name,
         },
     }
+    if c.controllers:  # several: which frames are whose (an external one sends only its own)
+        data["controllers"] = [{"name": s.name, "table": s.table, "launch": s.config.launch, "law": s.config.law,
+                                "command_frames": list(s.command_frames), "status_frame": s.status_frame}
+                               for s in controller_specs(c)]
     path = run_dir / BUS_JSON_NAME
     tmp = path.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
@@ -80,7 +85,9 @@ def write_bus_json(run_dir: Path, rig, channel: str, frames: RoleFrames, *, dbc:
 def announce_line(rig, channel: str, run_dir: Path, dbc: Path) -> str:
     """The stdout line that tells the user where their controller finds the rig."""
     c = rig.config
-    return (f"hil run: waiting for controller {c.controller.display_name!r} on {c.bus.interface} channel "
+    external = [s.name for s in controller_specs(c) if s.config.launch == "external"]
+    who = "controller" + ("s " if len(external) > 1 else " ") + ", ".join(repr(n) for n in external)
+    return (f"hil run: waiting for {who} on {c.bus.interface} channel "
             f"{channel!r}: frames {dbc}, bus {run_dir / BUS_JSON_NAME} "
             f"(READY within {c.controller.ready_timeout_s:g} s)")
 

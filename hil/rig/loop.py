@@ -43,6 +43,7 @@ from hil.plant.base import Plant
 from hil.rig.boundary import RejectionWatch
 from hil.rig.heartbeat import READ, SAFE_STATE, STEP, W_WHERE, WRITE, Heartbeat
 from hil.rig.limits import CommandLimits
+from hil.rig.links import make_links
 from hil.rig.stages import ReceivePath, SendPath, SignalStage
 from hil.rig.trace import TraceWriter
 from hil.rig.watchdog import CommandWatchdog
@@ -65,6 +66,12 @@ WAIT_SLICE_NS = 50_000_000
 SEQ_MASK = 0xFFFF
 #: with every command on time, the controller processes are polled every 16th controller step
 CHECK_CONTROLLERS_MASK = 0xF
+#: command or status frames with a counter they already had (or one behind) before the rig calls it
+#: two writers
+TWO_WRITERS_REPEATS = 3
+#: what a second sender of a controller's frame looks like to the counter check: its counter
+#: repeats or lags the first sender's (one sender never does that; faults on the receive path may)
+_SECOND_WRITER = (E2EStatus.REPEATED_COUNTER, E2EStatus.OLD_COUNTER)
 
 
 @dataclass
@@ -137,6 +144,9 @@ class LoopFrames:
     profile: E2EProfile | None = None
     #: the end-of-run frame (sent by ``hil.rig.boundary.send_end_of_run``; None: the DBC has none)
     stop: FrameSet | None = None
+    #: several controllers: each one's name, command frame IDs (a run of ``commands``) and status
+    #: frame ID (one of ``status``); None: one controller with all of them
+    controllers: list[tuple[str, list[int], int]] | None = None
 
 
 @dataclass
@@ -225,13 +235,16 @@ class RigLoop:
                             **(frames.stop.names_by_id() if frames.stop is not None else {})}
         self.checker = E2EChecker([*commands.specs(), *status.specs()], self.profile, own_keys=self._own_frames)
         self._start_values = np.array([float(self.profile.session)]) if self.start is not None else None
-        self.controller_state = 0.0
-        #: valid status frames of the controller (of this rig's protocol version)
+        #: the controllers on the bus (hil.rig.links): one, or one per [controllers.<name>]
+        self.links = make_links(frames.controllers, commands, status, self.watchdog)
+        self._several = len(self.links) > 1
+        self._command_link = {key: link for link in self.links for key in link.command_keys}
+        self._status_link = {link.status_key: link for link in self.links}
+        self._links_done = 0
+        #: valid status frames of the controllers (of this rig's protocol version)
         self.status_frames = 0
-        # a status frame without a "state" signal still counts as a heartbeat (READY on arrival)
-        self._state_slot = status.names.index("state") if "state" in status.names else None
-        # a status frame with a "protocol" signal must state this rig's version (docs/protocol.md#versioning)
-        self._protocol_slot = status.names.index("protocol") if "protocol" in status.names else None
+        #: command frames with a counter they already had, from no fault stage: two writers
+        self.repeated_commands = 0
         #: refused controller frames, named while the rig waits for READY
         self.rejections = RejectionWatch(self.checker, unknown_ids=getattr(self.bus, "private_channel", False))
         #: ECU mode: the command's own counter; its age (arrival to the plant step) per step in ns
@@ -323,40 +336,70 @@ class RigLoop:
                 self._foreign(msg)
             elif status == E2EStatus.UNKNOWN_ID:
                 self.counters.unknown_frames += 1
+            elif status in _SECOND_WRITER and self.stages.receive is None:
+                self._repeated(msg)
             return
         key = checker.key
-        if self.commands.owns(key):
-            seq = self.commands.accept(key, msg.data)
-            if self.commands.complete(seq) and seq != self._cmd_seq_latest:
+        link = self._command_link.get(key)
+        if link is not None:
+            commands = self.commands
+            seq = commands.accept(key, msg.data)
+            # a controller's command is taken once its own frames are complete (the others' may come later)
+            if seq != link.seq_latest and commands.complete_frames(seq, link.first, link.stop):
                 if self.ecu_mode:  # its own counter: no step to be late for; its age is measured
                     self._t_cmd_rx_ns = time.perf_counter_ns()
                 elif seq != self._pending_seq:
                     self.counters.commands_late += 1  # completed after its own tick
-                self.cmd_latest[:] = self.commands.values
+                at = link.values
+                self.cmd_latest[at] = commands.values[at]
+                link.seq_latest = seq
+                link.fresh = True
                 self._cmd_seq_latest = seq
                 self._have_command = True
                 self._fresh = True
-                if seq == (self._pending_seq & SEQ_MASK):
-                    self._command_done = True
-        else:  # the status frame: the only other frame the checker accepts
+                if seq == (self._pending_seq & SEQ_MASK) and not link.done:
+                    link.done = True
+                    self._links_done += 1
+                    if self._links_done == len(self.links):
+                        self._command_done = True
+        else:  # a status frame: the only other frames the checker accepts
+            link = self._status_link[key]
             values = self.status.values
             self.status.accept(key, msg.data)
-            if self._protocol_slot is not None and values[self._protocol_slot] != PROTOCOL_VERSION:
+            if link.protocol_slot is not None and values[link.protocol_slot] != PROTOCOL_VERSION:
                 self.rejections.protocol_refused += 1  # another protocol: not a heartbeat, never READY
-                self.rejections.protocol_got = int(values[self._protocol_slot])
+                self.rejections.protocol_got = int(values[link.protocol_slot])
                 return
             self.status_frames += 1
-            if self._state_slot is None:
-                self.controller_state = STATE_READY
-            else:
-                self.controller_state = self.status.values[self._state_slot]
+            link.status_frames += 1
+            link.state = STATE_READY if link.state_slot is None else values[link.state_slot]
 
     def _foreign(self, msg: can.Message) -> None:
         key = id_word(msg.arbitration_id, msg.is_extended_id)
         raise BusConflictError(
             f"frame {format_frame_id(key)} ({self._own_frames.get(key, '?')}) arrived from another sender on "
             f"{self.bus.channel_info}: only this rig sends it, so a second rig (or a replay of a recording) "
-            "is on this channel; give each rig its own channel (bus.channel = \"auto\")")
+            "is on this channel, or a controller sends on the rig's IDs (its frames must not collide with the "
+            "rig's: RUN_DIR/bus.json lists whose frame is whose); give each rig its own channel "
+            "(bus.channel = \"auto\")")
+
+    def _repeated(self, msg: can.Message) -> None:
+        """A command or status frame with a counter it already had, or one behind: one controller
+        never sends that (each frame once per counter, in order), two writers of one ID do."""
+        key = id_word(msg.arbitration_id, msg.is_extended_id)
+        link = self._command_link.get(key) or self._status_link.get(key)
+        if link is None:
+            return
+        self.repeated_commands += 1
+        if self.repeated_commands < TWO_WRITERS_REPEATS:
+            return
+        name = {**self.commands.names_by_id(), **self.status.names_by_id()}[key]
+        self._safe_now()
+        raise ControllerError(
+            f"two writers on frame {format_frame_id(key)} ({name}) of controller {link.name!r}: "
+            f"{self.repeated_commands} of its frames came with a counter it already had or one behind, so a second "
+            "controller sends the same IDs (or this one started its counter again); give each controller its own "
+            "frames ([controllers.<name>], docs/protocol.md#several-controllers) and start each one once")
 
     def _receive_until(self, deadline_ns: int) -> bool:
         """Handle frames until the pending command is complete or ``deadline_ns`` passes.
@@ -438,20 +481,35 @@ class RigLoop:
             msg = self.bus.recv(max(0.0, wait))
             if msg is not None:
                 self._handle(msg)
-            if self.controller_state >= STATE_READY and time.monotonic() >= listen_until:
+            if time.monotonic() >= listen_until and all(link.state >= STATE_READY for link in self.links):
                 return
             if self.rejections.due(time.monotonic()):  # its frames arrive, but none is taken: say why now
                 raise ControllerError(f"{self._controller_names()} is not heard on {self.bus.channel_info}: "
                                       f"{self.rejections.describe()}")
-        names = self._controller_names()
-        heard = (f"; its {self.status_frames} status frames were valid but said state {self.controller_state:g}, "
-                 f"never READY (1): see docs/protocol.md#ready-and-heartbeat" if self.status_frames else "")
+        waiting = [link for link in self.links if link.state < STATE_READY]
+        if self._several:
+            names = ", ".join(f"controller {link.name!r}" for link in waiting)
+            ready = [link.name for link in self.links if link.state >= STATE_READY]
+            others = f"; ready: {', '.join(ready)}" if ready else ""
+        else:
+            names, others = self._controller_names(), ""
+        heard = "".join(
+            f"; {'its' if not self._several else repr(link.name) + ':'} {link.status_frames} status frames were "
+            f"valid but said state {link.state:g}, never READY (1): see docs/protocol.md#ready-and-heartbeat"
+            for link in waiting if link.status_frames)
         raise ControllerError(
             f"{names} sent no READY status frame within {timeout_s:.1f} s "
-            f"(bus {self.bus.channel_info}){heard}{self._rejected_hint()}")
+            f"(bus {self.bus.channel_info}){heard}{others}{self._rejected_hint()}")
 
     def _controller_names(self) -> str:
         return ", ".join(p.name for p in self.controllers) or f"controller {self.controller_name!r}"
+
+    def _silent_names(self) -> str:
+        """Several controllers: which ones did not answer this step, as a message's prefix."""
+        if not self._several:
+            return ""
+        silent = [link.name for link in self.links if not link.done]
+        return f"controller{'s' if len(silent) > 1 else ''} {', '.join(map(repr, silent))}: "
 
     def _rejected_hint(self) -> str:
         """Why a controller that sends frames is not heard: its frames' rejections, if any."""
@@ -554,6 +612,9 @@ class RigLoop:
         sp = self.reference_plan.evaluate(i * self.step_s)
         self._pending_seq = k_ctrl & SEQ_MASK
         self._command_done = False
+        self._links_done = 0
+        for link in self.links:
+            link.done = False
         send, receive = self.stages.send, self.stages.receive
         if send is not None:
             send.tick(k_ctrl)
@@ -600,7 +661,7 @@ class RigLoop:
                 self._check_controllers()
                 watchdog.trip(i)
                 refused = self.rejections.describe()  # frames came, but none was taken: say why
-                self._trip(i, i * self.step_s, f"no command frames for step {k_ctrl} within "
+                self._trip(i, i * self.step_s, f"{self._silent_names()}no command frames for step {k_ctrl} within "
                                                 f"{self.command_timeout_ns / 1e9:.3f} s (lockstep)"
                                                 + (f"; {refused}" if refused else ""))
         if not got or k_ctrl & CHECK_CONTROLLERS_MASK == 0:
@@ -643,16 +704,27 @@ class RigLoop:
         return -1
 
     def _command(self, i: int) -> None:
-        """Plant inputs of step ``i``: the newest valid command (ZOH) unless the watchdog latched."""
+        """Plant inputs of step ``i``: the newest valid command (ZOH) unless the watchdog latched
+        (a watchdog per controller; the first that trips latches the rig's)."""
         watchdog = self.watchdog
         now = time.perf_counter_ns()
+        links = self.links
         if self._fresh:
-            watchdog.feed(i, now)
+            for link in links:
+                if link.fresh:
+                    link.watchdog.feed(i, now)
+                    link.fresh = False
         if self.ecu_mode and self._have_command:
             self.last_cmd_age_ns = now - self._t_cmd_rx_ns
-        if watchdog.tripped_at_step is None and watchdog.expired(i, now):
-            watchdog.trip(i)
-            self._trip(i, i * self.step_s, f"no fresh command for {watchdog.describe()}")
+        if watchdog.tripped_at_step is None:
+            for link in links:
+                dog = link.watchdog
+                if dog.expired(i, now):
+                    dog.trip(i)
+                    watchdog.trip(i)
+                    who = f" from controller {link.name!r}" if self._several else ""
+                    self._trip(i, i * self.step_s, f"no fresh command{who} for {dog.describe()}")
+                    break
         u = self.u
         if watchdog.tripped_at_step is not None:
             if self.watchdog_action != "hold":

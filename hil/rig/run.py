@@ -28,6 +28,7 @@ from hil.bus.frameset import role_frames
 from hil.bus.load import LOAD_WARN_FRACTION
 from hil.bus.session import KEY_FILE_NAME, rig_profile
 from hil.bus.session import child_env as e2e_child_env
+from hil.config.controllers import controller_specs
 from hil.config.dump import dumps
 from hil.config.load import LoadedRig, to_plain
 from hil.errors import BusConflictError, ConfigError, HilError, RunFolderError, RunInterrupted
@@ -45,7 +46,7 @@ from hil.rig.limits import CommandLimits
 from hil.rig.loop import RECENT_STEPS, LoopFrames, LoopSafety, LoopScenario, LoopTiming, RigLoop
 from hil.rig.sensor_model import SensorModel, SensorModelStage
 from hil.rig.summary import EXIT_REASONS, TraceStats, bus_load_of, reserve_space, write_summary
-from hil.rig.supervisor import ControllerProcess, controller_argv
+from hil.rig.supervisor import ControllerProcess, controller_argv, log_file_name, stats_file_name
 from hil.rig.trace import STREAM_NAME, TraceWriter, chunk_rows_for, convert_trace
 from hil.rig.verdict import exit_code_of, verdict_lines
 from hil.rig.watchdog import CommandWatchdog
@@ -105,6 +106,15 @@ def write_run_dbc(rig: LoadedRig, run_dir: Path) -> Path:
     return path
 
 
+def controller_groups(c, commands, status) -> list[tuple[str, list[int], int]] | None:
+    """Several controllers: each one's name, command frame IDs and status frame ID (``LoopFrames``)."""
+    if not c.controllers:
+        return None
+    ids = {**{name: key for key, name in commands.names_by_id().items()},
+           **{name: key for key, name in status.names_by_id().items()}}
+    return [(s.name, [ids[f] for f in s.command_frames], ids[s.status_frame]) for s in controller_specs(c)]
+
+
 def trace_formats(rig: LoadedRig) -> tuple[str, ...]:
     """What the trace stream becomes at the end: Parquet always, CSV and MF4 too when
     ``outputs.trace`` names them (a string or a list)."""
@@ -129,6 +139,9 @@ def resolved_config(rig: LoadedRig, channel: str) -> dict:
     """The config as run: overrides applied, paths absolute, the bus channel fixed."""
     data = to_plain(rig.config)
     data["bus"]["channel"] = channel
+    if data["controllers"]:  # [controller] and the frame lists are then what the controllers
+        del data["controller"]  # share and name: filled in again on loading
+        del data["frames"]["commands"], data["frames"]["status"]
     if rig.dbc_path:
         data["bus"]["dbc"] = str(rig.dbc_path)
     if rig.fmu_path:
@@ -290,7 +303,7 @@ def run_rig(rig: LoadedRig, *, out_dir: str | None = None, viewer: str | None = 
             if rig.clock.paced else None)
         sensor_model = SensorModel(c.sensor_model, sensors.names)
         loop_frames = LoopFrames(bus, sensors, setpoints, commands, status, start=frames.start, profile=profile,
-                                 stop=frames.stop)
+                                 stop=frames.stop, controllers=controller_groups(c, commands, status))
         stages, fault_ctx = build_stages(rig, plant, loop_frames,
                                          [SensorModelStage(sensor_model)] if sensor_model.active else [],
                                          lockstep=not rig.clock.paced, controllers=controllers, events=[],
@@ -324,13 +337,17 @@ def run_rig(rig: LoadedRig, *, out_dir: str | None = None, viewer: str | None = 
         run_dbc = run_dir / RUN_DBC_NAME
         write_bus_json(run_dir, rig, channel, frames, dbc=run_dbc,
                        key_file=run_dir / KEY_FILE_NAME if profile.mac else None)
-        if c.controller.launch == "external":
+        specs = controller_specs(c)
+        if any(s.config.launch == "external" for s in specs):
             print(announce_line(rig, channel, run_dir, run_dbc), flush=True)
-        if c.controller.launch == "child":
-            env = {**(telemetry.child_env() if telemetry is not None else {}), **e2e_child_env(profile)}
-            controllers.append(ControllerProcess(
-                c.controller.law, controller_argv(c.controller.law, config_path, run_dir / "controller_stats.json"),
-                run_dir / "controller.log", env=env or None))
+        env = {**(telemetry.child_env() if telemetry is not None else {}), **e2e_child_env(profile)}
+        for spec in specs:
+            if spec.config.launch != "child":
+                continue
+            law = spec.config.law
+            argv = controller_argv(law, config_path, run_dir / stats_file_name(spec.table), spec.table)
+            controllers.append(ControllerProcess(spec.name, argv, run_dir / log_file_name(spec.table), env=env or None,
+                                                 table=spec.table))
             realtime.place_controller(controllers[-1].pid)
         # what this process started, for a supervisor that outlives it
         hb.publish_children(child_pids(os.getpid()))
@@ -477,9 +494,9 @@ def _start_telemetry(rig: LoadedRig, run_dir: Path, loop: RigLoop, viewer: str |
     from hil.controllers.registry import LAWS
     from hil.telemetry.rig_sink import start_rig_telemetry
 
-    c = rig.config.controller
     # the internals a child law logs itself; an external controller logs none into the recording
-    internals = list(LAWS.load(c.law)(c.params, c.period_s).internal_names) if c.launch == "child" else []
+    internals = [name for spec in controller_specs(rig.config) if spec.config.launch == "child"
+                 for name in LAWS.load(spec.config.law)(spec.config.params, spec.config.period_s).internal_names]
     announce = lambda text: print(text, file=sys.stderr)  # noqa: E731 - stdout carries the summary
     return start_rig_telemetry(rig, run_dir, loop, viewer or rig.config.telemetry.viewer, internals, announce)
 

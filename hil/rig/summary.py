@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from hil.bus.layout import END_REASONS
+from hil.config.controllers import controller_specs
 from hil.config.load import LoadedRig
 from hil.errors import RunFolderError
 from hil.percentiles import LogHistogram
@@ -147,12 +148,14 @@ def bus_load_of(rig: LoadedRig, db) -> dict:
     for name in [*c.frames.sensors, *c.frames.setpoints, *c.frames.commands]:
         m = db.get_message_by_name(name)
         frames.append((wire_length(m.length, fd=c.bus.fd, mac=mac), rate, c.bus.fd, c.bus.fd, m.is_extended_frame))
-    m = db.get_message_by_name(c.frames.status)
-    frames.append((wire_length(m.length, fd=c.bus.fd, mac=mac), 10.0, c.bus.fd, c.bus.fd, m.is_extended_frame))
+    status = [spec.status_frame for spec in controller_specs(c)]
+    for name in status:  # a heartbeat every 100 ms, once running
+        m = db.get_message_by_name(name)
+        frames.append((wire_length(m.length, fd=c.bus.fd, mac=mac), 10.0, c.bus.fd, c.bus.fd, m.is_extended_frame))
     fraction = schedule_load(frames, c.bus.bitrate, c.bus.data_bitrate if c.bus.fd else None)
     return {"fraction": float(fraction), "bitrate": c.bus.bitrate,
             "data_bitrate": c.bus.data_bitrate if c.bus.fd else None, "fd": c.bus.fd,
-            "frames_per_s": float(rate * (len(frames) - 1) + 10.0)}
+            "frames_per_s": float(rate * (len(frames) - len(status)) + 10.0 * len(status))}
 
 
 def _frame_report(loop) -> dict:
@@ -189,6 +192,10 @@ def _head(rig: LoadedRig, exit_reason: str, message: str, rows: int, started_at:
                   "link": plant_link},
         "controller": {"name": c.controller.display_name, "law": c.controller.law, "launch": c.controller.launch,
                        "counter": c.controller.counter, "period_s": c.controller.period_s},
+        # several controllers: each one as "controller" describes the one (stats added at the end)
+        **({"controllers": [{"name": s.name, "table": s.table, "law": s.config.law, "launch": s.config.launch,
+                             "command_frames": list(s.command_frames), "status_frame": s.status_frame}
+                            for s in controller_specs(c)]} if c.controllers else {}),
         "wall_time_s": time.time() - started_at,
         "trace_rows": rows,
     }
@@ -303,9 +310,12 @@ def _trace_schema(run_dir: Path):
 
 
 def _add_controller_stats(run_dir: Path, summary: dict) -> None:
-    stats_path = run_dir / "controller_stats.json"
-    if stats_path.exists():
-        try:
-            summary["controller"]["stats"] = json.loads(stats_path.read_text())
-        except (json.JSONDecodeError, OSError):
-            pass
+    from hil.rig.supervisor import stats_file_name
+
+    for entry in [summary["controller"], *summary.get("controllers", [])]:
+        stats_path = run_dir / stats_file_name(entry.get("table", ""))
+        if stats_path.exists():
+            try:
+                entry["stats"] = json.loads(stats_path.read_text())
+            except (json.JSONDecodeError, OSError):
+                pass

@@ -44,8 +44,11 @@ def failure_cause(log_text: str) -> str | None:
 class ControllerProcess:
     """One controller child process and its log."""
 
-    def __init__(self, name: str, argv: list[str], log_path: Path, env: dict[str, str] | None = None):
+    def __init__(self, name: str, argv: list[str], log_path: Path, env: dict[str, str] | None = None,
+                 table: str = ""):
         self.name = name
+        #: its ``[controllers.<name>]`` table ("" for the single ``[controller]``)
+        self.table = table
         self.argv = argv
         self.log_path = log_path
         self._log = open(log_path, "w")  # noqa: SIM115 - closed in stop()
@@ -97,7 +100,19 @@ class ControllerProcess:
         return self.proc.returncode
 
 
-def controller_argv(law: str, config_path: Path, stats_path: Path) -> list[str]:
-    """``hil controller run`` for a child of this process (it exits when this process is gone)."""
+def log_file_name(table: str = "") -> str:
+    """The run folder's log of a controller: ``controller.log``, ``controller.<name>.log`` for one of several."""
+    return f"controller.{table}.log" if table else "controller.log"
+
+
+def stats_file_name(table: str = "") -> str:
+    """Its statistics at exit: ``controller_stats.json``, ``controller_stats.<name>.json``."""
+    return f"controller_stats.{table}.json" if table else "controller_stats.json"
+
+
+def controller_argv(law: str, config_path: Path, stats_path: Path, controller: str = "") -> list[str]:
+    """``hil controller run`` for a child of this process (it exits when this process is gone);
+    ``controller``: which ``[controllers.<name>]`` it is."""
     return [sys.executable, "-m", "hil", "controller", "run", law, "--rig", str(config_path),
-            "--stats", str(stats_path), "--parent-pid", str(os.getpid())]
+            "--stats", str(stats_path), "--parent-pid", str(os.getpid()),
+            *(("--controller", controller) if controller else ())]

@@ -14,6 +14,7 @@ import re
 from difflib import get_close_matches
 from typing import TYPE_CHECKING
 
+from hil.config.controllers import controller_specs
 from hil.config.schema import FAULT_KINDS
 from hil.config.strict import Problems, describe_value
 from hil.rig.faults.catalogue import (
@@ -278,11 +279,38 @@ def _check_trigger(p, key, f, columns, step_s: float, n_steps: int) -> Trigger |
     return Trigger(f, step_s, condition=(lambda i: True) if f.when else None)
 
 
+def _check_controller_fault(rig, p, key, f) -> None:
+    """A controller fault acts on a controller process hil starts: the one, or the one of
+    several it names (``controller``, default the first started)."""
+    c = rig.config
+    specs = controller_specs(c)
+    if f.controller and not c.controllers:
+        p.add(f"{key}.controller", "no controller name: the rig has one [controller]", describe_value(f.controller))
+        return
+    named = [s for s in specs if s.table == f.controller] if f.controller else \
+        [s for s in specs if s.config.launch == "child"][:1]
+    if f.controller and not named:
+        p.add(f"{key}.controller", f"one of the rig's controllers ({', '.join(s.table for s in specs)})",
+              describe_value(f.controller) + _suggest(f.controller, [s.table for s in specs]))
+        return
+    launch = named[0].config.launch if named else "external"
+    if launch != "child":
+        k = named[0].key if named else "controller"
+        p.add(f"{key}.kind", f"a controller fault on a controller hil starts ({k}.launch = 'child')",
+              f"{f.kind!r} with {k}.launch = {launch!r}")
+    elif f.kind == "controller.pause" and len(specs) > 1 and not rig.clock.paced:
+        p.add(f"{key}.kind", "controller.pause with one controller in lockstep, or any number in realtime "
+              "(a lockstep rig cannot tell which of several paused controllers' answers to wait for)",
+              f"{f.kind!r} with {len(specs)} controllers in lockstep")
+
+
 def _check_family(rig, p, key, f, spec, period_steps: int) -> None:
     c = rig.config
-    if spec.family == "controller" and c.controller.launch != "child":
-        p.add(f"{key}.kind", "a controller fault on a controller hil starts (controller.launch = 'child')",
-              f"{f.kind!r} with controller.launch = {c.controller.launch!r}")
+    if spec.family == "controller":
+        _check_controller_fault(rig, p, key, f)
+    elif f.controller:
+        p.add(f"{key}.controller", f"no controller (a {f.kind} fault acts on no controller process)",
+              describe_value(f.controller))
     if spec.kind == "plant.link_outage" and c.plant.kind not in ("modbus", "cia402"):
         p.add(f"{key}.kind", "plant.link_outage on a drive plant (plant.kind = 'modbus' or 'cia402')",
               f"plant.kind = {c.plant.kind!r}")

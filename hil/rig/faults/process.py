@@ -30,20 +30,27 @@ KILL_WAIT_S = 2.0
 HOG_START_S = 10.0
 
 
-def _controller(ctx):
+def _controller(ctx, fault: Fault):
+    """The process the fault acts on: the controller it names (``controller = "<name>"`` of
+    several), else the first one hil started."""
     if not ctx.controllers:
         raise RuntimeError("no controller process to act on (controller.launch = 'child' starts one)")
-    return ctx.controllers[0]
+    table = fault.config.controller
+    for proc in ctx.controllers:
+        if not table or proc.table == table:
+            return proc
+    raise RuntimeError(f"fault {fault.name!r}: no controller process {table!r}")
 
 
 class Pause:
     def __init__(self, fault: Fault, ctx):
         self.ctx = ctx
+        self.fault = fault
         fault.on_hooks.append(self.on)
         fault.off_hooks.append(self.off)
 
     def on(self, i: int) -> None:
-        proc = _controller(self.ctx)
+        proc = _controller(self.ctx, self.fault)
         if proc.exited() is None:
             os.kill(proc.pid, signal.SIGSTOP)
         self.ctx.schedule.controller_paused = True
@@ -51,7 +58,7 @@ class Pause:
             self.ctx.send_end.queue_left = PAUSED_QUEUE_FRAMES
 
     def off(self, i: int) -> None:
-        proc = _controller(self.ctx)
+        proc = _controller(self.ctx, self.fault)
         if proc.exited() is None:
             os.kill(proc.pid, signal.SIGCONT)
         self.ctx.schedule.controller_paused = False
@@ -62,10 +69,11 @@ class Pause:
 class Kill:
     def __init__(self, fault: Fault, ctx):
         self.ctx = ctx
+        self.fault = fault
         fault.on_hooks.append(self.on)
 
     def on(self, i: int) -> None:
-        proc = _controller(self.ctx)
+        proc = _controller(self.ctx, self.fault)
         if proc.exited() is None:
             os.kill(proc.pid, signal.SIGKILL)
             try:
@@ -79,6 +87,7 @@ class CpuHog:
 
     def __init__(self, fault: Fault, ctx):
         self.ctx = ctx
+        self.fault = fault
         self.procs: list[subprocess.Popen] = []
         fault.on_hooks.append(lambda i: self._signal(signal.SIGCONT))
         fault.off_hooks.append(lambda i: self._signal(signal.SIGSTOP))
@@ -86,7 +95,7 @@ class CpuHog:
         ctx.schedule.close_hooks.append(self.stop)
 
     def start(self) -> None:
-        pid = _controller(self.ctx).pid
+        pid = _controller(self.ctx, self.fault).pid
         try:
             cpus = sorted(os.sched_getaffinity(pid))
         except OSError:
