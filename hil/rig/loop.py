@@ -66,12 +66,9 @@ WAIT_SLICE_NS = 50_000_000
 SEQ_MASK = 0xFFFF
 #: with every command on time, the controller processes are polled every 16th controller step
 CHECK_CONTROLLERS_MASK = 0xF
-#: command or status frames with a counter they already had (or one behind) before the rig calls it
-#: two writers
-TWO_WRITERS_REPEATS = 3
-#: what a second sender of a controller's frame looks like to the counter check: its counter
-#: repeats or lags the first sender's (one sender never does that; faults on the receive path may)
-_SECOND_WRITER = (E2EStatus.REPEATED_COUNTER, E2EStatus.OLD_COUNTER)
+#: frames of a controller with the counter of the one taken and other values before the rig calls
+#: it two writers
+TWO_WRITERS_FRAMES = 3
 
 
 @dataclass
@@ -243,8 +240,8 @@ class RigLoop:
         self._links_done = 0
         #: valid status frames of the controllers (of this rig's protocol version)
         self.status_frames = 0
-        #: command frames with a counter they already had, from no fault stage: two writers
-        self.repeated_commands = 0
+        #: controller frames with the counter of the one taken but other values (two writers)
+        self.conflicting_frames = 0
         #: refused controller frames, named while the rig waits for READY
         self.rejections = RejectionWatch(self.checker, unknown_ids=getattr(self.bus, "private_channel", False))
         #: ECU mode: the command's own counter; its age (arrival to the plant step) per step in ns
@@ -336,7 +333,7 @@ class RigLoop:
                 self._foreign(msg)
             elif status == E2EStatus.UNKNOWN_ID:
                 self.counters.unknown_frames += 1
-            elif status in _SECOND_WRITER and self.stages.receive is None:
+            elif status == E2EStatus.REPEATED_COUNTER and self.stages.receive is None:
                 self._repeated(msg)
             return
         key = checker.key
@@ -379,27 +376,32 @@ class RigLoop:
         raise BusConflictError(
             f"frame {format_frame_id(key)} ({self._own_frames.get(key, '?')}) arrived from another sender on "
             f"{self.bus.channel_info}: only this rig sends it, so a second rig (or a replay of a recording) "
-            "is on this channel, or a controller sends on the rig's IDs (its frames must not collide with the "
-            "rig's: RUN_DIR/bus.json lists whose frame is whose); give each rig its own channel "
-            "(bus.channel = \"auto\")")
+            f"is on this channel, or {self._controller_names()} sends on the rig's IDs (a controller's frames must "
+            "not collide with the rig's: RUN_DIR/bus.json lists whose frame is whose); give each rig its own "
+            "channel (bus.channel = \"auto\")")
 
     def _repeated(self, msg: can.Message) -> None:
-        """A command or status frame with a counter it already had, or one behind: one controller
-        never sends that (each frame once per counter, in order), two writers of one ID do."""
+        """A command or status frame with the counter of the one already taken: a copy of it is a
+        duplicate or a replay (counted, harmless); other values under that counter mean a second
+        sender writes the controller's frame — two writers, whose commands would race."""
         key = id_word(msg.arbitration_id, msg.is_extended_id)
-        link = self._command_link.get(key) or self._status_link.get(key)
-        if link is None:
+        fs = self.commands if self.commands.owns(key) else self.status if self.status.owns(key) else None
+        if fs is None:
             return
-        self.repeated_commands += 1
-        if self.repeated_commands < TWO_WRITERS_REPEATS:
+        i = fs.frame_index(key)
+        _, values = fs.codecs[i].decode(msg.data)  # CRC (and MAC) are valid: only the counter was refused
+        if np.array_equal(values, fs.values[fs.slot(i)], equal_nan=True):
             return
-        name = {**self.commands.names_by_id(), **self.status.names_by_id()}[key]
+        self.conflicting_frames += 1
+        if self.conflicting_frames < TWO_WRITERS_FRAMES:
+            return
+        link = self._command_link.get(key) or self._status_link[key]
         self._safe_now()
         raise ControllerError(
-            f"two writers on frame {format_frame_id(key)} ({name}) of controller {link.name!r}: "
-            f"{self.repeated_commands} of its frames came with a counter it already had or one behind, so a second "
-            "controller sends the same IDs (or this one started its counter again); give each controller its own "
-            "frames ([controllers.<name>], docs/protocol.md#several-controllers) and start each one once")
+            f"two writers on frame {format_frame_id(key)} ({fs.codecs[i].name}) of controller {link.name!r}: "
+            f"{self.conflicting_frames} times a second frame came with the counter of the one taken and other "
+            "values, so a second sender writes the same IDs; give each controller its own frames "
+            "([controllers.<name>], docs/protocol.md#several-controllers) and start each one once")
 
     def _receive_until(self, deadline_ns: int) -> bool:
         """Handle frames until the pending command is complete or ``deadline_ns`` passes.

@@ -49,6 +49,8 @@ class Misbehaving(threading.Thread):
             extended = True
         elif self.mode == "unknown_id":
             frame_id = 0x310
+        elif self.mode == "rig_id":  # its status frame on the ID of the rig's sensor frames
+            frame_id = 0x100
         return can.Message(arbitration_id=frame_id, is_extended_id=extended, is_fd=True, data=data)
 
     def command(self, seq: int, session: int) -> can.Message:
@@ -109,6 +111,18 @@ def test_refused_frames_from_the_controller_are_named_before_the_ready_timeout(
     for text in expected:
         assert text in message, message
     assert "no READY status frame" not in message, message  # said by name, not by the timeout
+    assert result.summary["wall_time_s"] < READY_TIMEOUT_S, message
+    assert (result.run_dir / "summary.json").is_file() and (result.run_dir / "bus.json").is_file()
+
+
+def test_a_controller_on_the_rigs_ids_is_named(rig_config_dir: Path, tmp_path: Path) -> None:
+    """A controller that sends on an ID the rig sends itself (0x100, RIG_SENSORS) collides with the
+    rig: the run stops at its first such frame, naming frame and controller, the folder kept."""
+    result = run_against(rig_config_dir, tmp_path, "rig_id")
+    message = result.summary["message"]
+    assert result.exit_reason == "error", message
+    assert "frame 0x100 (RIG_SENSORS) arrived from another sender" in message, message
+    assert "or controller 'ecu_under_test' sends on the rig's IDs" in message, message
     assert result.summary["wall_time_s"] < READY_TIMEOUT_S, message
     assert (result.run_dir / "summary.json").is_file() and (result.run_dir / "bus.json").is_file()
 

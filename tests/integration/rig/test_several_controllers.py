@@ -122,9 +122,9 @@ def test_config_problems_of_several_controllers_name_the_table(rig_config_dir):
 
 
 def test_two_writers_on_one_command_frame_stop_the_run_naming_the_frame(rig_config_dir, tmp_path):
-    """One external controller started twice (python-can + cantools only, examples/external_python):
-    both answer every step on the same IDs. The rig stops within a few steps, names the frame and
-    the cause, and leaves the plant safe and the folder complete."""
+    """Two external controllers (examples/external_python, python-can + cantools only) on the same
+    IDs, with other gains: both answer every step, under one counter with other values. The rig
+    stops within a few steps, names the frame and the cause, and keeps the folder."""
     example = rig_config_dir.parent / "examples" / "external_python" / "pid_controller.py"
     rig = load_rig(rig_config_dir / "s001_pid.toml",
                    [*LOCKSTEP, "controller.launch='external'", "controller.name='ecu'", "bus.session=false",
@@ -138,8 +138,8 @@ def test_two_writers_on_one_command_frame_stop_the_run_naming_the_frame(rig_conf
         while not list(tmp_path.glob("*/bus.json")) and time.monotonic() < deadline:
             time.sleep(0.05)
         bus_json = next(tmp_path.glob("*/bus.json"))
-        procs = [subprocess.Popen([sys.executable, str(example), "--bus-json", str(bus_json)],
-                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL) for _ in range(2)]
+        procs = [subprocess.Popen([sys.executable, str(example), "--bus-json", str(bus_json), "--kp", kp],
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL) for kp in ("50,30", "40,30")]
         runner.join(120)
     finally:
         for p in procs:
