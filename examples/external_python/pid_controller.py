@@ -26,6 +26,8 @@ from __future__ import annotations
 
 import argparse
 import binascii
+import hashlib
+import hmac
 import json
 import signal
 import struct
@@ -41,6 +43,8 @@ READY, RUNNING, STOPPING = 1, 2, 3
 EXTENDED = 0x8000_0000
 WINDOW = 8  # a counter 1..8 ahead of the newest accepted one is taken
 READY_INTERVAL_S, HEARTBEAT_INTERVAL_S = 0.05, 0.1
+FD_LENGTHS = (8, 12, 16, 20, 24, 32, 48, 64)
+MAC_BYTES, TRAILER_BYTES = 8, 10  # bus.e2e = "mac": counter high (2) + MAC (8)
 
 
 # ----------------------------------------------------------------------------- the frame format
@@ -52,42 +56,64 @@ def crc16(data: bytes, crc: int = 0xFFFF) -> int:
 
 
 class Frame:
-    """One message of the rig's DBC: its ID word, Data ID and how to pack and unpack it."""
+    """One message of the rig's DBC: its ID word, Data ID and how to pack and unpack it. With a
+    MAC ``key`` (``bus.e2e = "mac"``) the counter is 32 bits: its low half in ``seq``, its high
+    half and the MAC in the trailer at byte L (the DBC length), zeros up to the CAN FD length."""
 
-    def __init__(self, message, fd: bool):
+    def __init__(self, message, fd: bool, key: bytes | None = None):
         self.message = message
         self.name = message.name
         self.word = message.frame_id | (EXTENDED if message.is_extended_frame else 0)
         attr = message.dbc.attributes.get("HilDataID") if message.dbc is not None else None
         self.data_id = attr.value if attr is not None else crc16(message.name.encode("ascii"))
         self.fd = fd
-        self.length = message.length
+        self.key = key
+        self.dbc_length = message.length  # L
+        need = self.dbc_length + (TRAILER_BYTES if key is not None else 0)
+        self.length = min(n for n in FD_LENGTHS if n >= need) if fd else need  # on the wire
+        self.counter_mask = 0xFFFF_FFFF if key is not None else 0xFFFF
         self.signals = [s.name for s in message.signals if s.name not in ("seq", "crc")]
         self.last = -1  # newest accepted counter
-        self.session = 0
+        self.bad_macs = 0  # frames refused for their MAC (a wrong key, or a forgery)
 
     def crc(self, data: bytes, session: int) -> int:
         prefix = struct.pack("<IHI", self.word, self.data_id, session)
         return crc16(data[4:], crc16(data[:2], crc16(prefix)))
 
+    def mac(self, data: bytes, counter: int, session: int) -> bytes:
+        """First 8 bytes of HMAC-SHA256 over ID word, Data ID, session, the 32-bit counter and
+        the payload (bytes 4 … L-1)."""
+        head = struct.pack("<IHII", self.word, self.data_id, session, counter)
+        return hmac.new(self.key, head + data[4:self.dbc_length], hashlib.sha256).digest()[:MAC_BYTES]
+
     def pack(self, counter: int, values: dict, session: int) -> can.Message:
+        counter &= self.counter_mask
         data = bytearray(self.message.encode({"seq": counter & 0xFFFF, "crc": 0, **values}, strict=False))
+        if self.key is not None:  # payload, counter high and MAC first, then the CRC over all of it
+            data += struct.pack("<H", counter >> 16) + self.mac(data, counter, session)
+        data = data.ljust(self.length, b"\0")
         data[2:4] = struct.pack("<H", self.crc(data, session))
         return can.Message(arbitration_id=self.word & 0x1FFF_FFFF, is_extended_id=bool(self.word & EXTENDED),
                            is_fd=self.fd, bitrate_switch=self.fd, data=data)
 
     def unpack(self, msg: can.Message, session: int) -> tuple[int, dict] | None:
-        """(counter, signals) of a valid frame; None if its length, CRC or counter is wrong."""
+        """(counter, signals) of a valid frame; None if its length, CRC, MAC or counter is wrong."""
         data = bytes(msg.data)
         if msg.is_fd != self.fd or len(data) != self.length:
             return None
         if data[2] | data[3] << 8 != self.crc(data, session):
             return None
         counter = data[0] | data[1] << 8
-        if self.last >= 0 and not 1 <= (counter - self.last) & 0xFFFF <= WINDOW:
+        if self.key is not None:
+            counter |= (data[self.dbc_length] | data[self.dbc_length + 1] << 8) << 16
+            tag = data[self.dbc_length + 2:self.dbc_length + TRAILER_BYTES]
+            if not hmac.compare_digest(tag, self.mac(data, counter, session)):
+                self.bad_macs += 1
+                return None
+        if self.last >= 0 and not 1 <= (counter - self.last) & self.counter_mask <= WINDOW:
             return None  # repeated, behind, or too far ahead
         self.last = counter
-        return counter, self.message.decode(data, decode_choices=False, scaling=True)
+        return counter, self.message.decode(data[:self.dbc_length], decode_choices=False, scaling=True)
 
 
 # ----------------------------------------------------------------------------- the law
@@ -129,10 +155,10 @@ class Controller:
     """Session from the start frame, READY/RUNNING status, one command per step, end on RIG_STOP."""
 
     def __init__(self, bus: can.BusABC, db, frames: dict, *, fd: bool, period_s: float, counter: str,
-                 use_session: bool, positions: list[str], commands: list[str], pid: Pid):
+                 use_session: bool, positions: list[str], commands: list[str], pid: Pid, key: bytes | None = None):
         self.bus, self.period_s, self.counter_mode = bus, period_s, counter
         self.use_session = use_session
-        get = lambda name: Frame(db.get_message_by_name(name), fd)  # noqa: E731
+        get = lambda name: Frame(db.get_message_by_name(name), fd, key)  # noqa: E731
         in_dbc = {m.name for m in db.messages}
         self.start = get(frames["start"]) if frames.get("start") in in_dbc else None  # a DBC may have neither
         self.stop = get(frames["stop"]) if frames.get("stop") in in_dbc else None
@@ -189,7 +215,11 @@ class Controller:
             if self.start is not None and word == self.start.word:
                 if not started and self.use_session:
                     self.start.last = -1  # every announcement is taken until the run begins
+                    refused = self.start.bad_macs
                     got = self.start.unpack(msg, 0)
+                    if self.start.bad_macs > refused == 0:  # a forged session, or not this run's key
+                        print("pid_controller: start frame with a bad MAC refused (the key file of this run?)",
+                              flush=True)
                     if got is not None and got[1]["session"] != self.session:
                         self.session, self.session_known = int(got[1]["session"]), True
                         next_status = 0.0
@@ -232,6 +262,14 @@ def floats(text: str) -> list[float]:
     return [float(x) for x in text.split(",")]
 
 
+def read_key(path: str) -> bytes:
+    """The MAC key: a file of 64 hex digits (and a newline), as the rig writes RUN_DIR/bus.key."""
+    key = bytes.fromhex(Path(path).read_text(encoding="ascii").strip())
+    if len(key) != 32:
+        raise ValueError(f"{path}: {len(key)} bytes, expected a 32-byte key (64 hex digits)")
+    return key
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--bus-json", help="RUN_DIR/bus.json of the run (interface, channel, DBC, period, frames)")
@@ -240,6 +278,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--dbc")
     ap.add_argument("--fd", type=int, default=1, help="1: CAN FD frames (bus.fd), 0: classical")
     ap.add_argument("--no-session", action="store_true", help="the rig runs with bus.session = false")
+    ap.add_argument("--key-file", help='bus.e2e = "mac": the run\'s key (RUN_DIR/bus.key; default: bus.json\'s '
+                                       'key_file); without --bus-json it turns the MAC on')
     ap.add_argument("--period", type=float, default=0.001, help="controller period in s")
     ap.add_argument("--counter", choices=("echo", "free"), help="echo: counter k of the sensors; free: ECU mode")
     ap.add_argument("--positions", default="theta1,theta2")
@@ -256,33 +296,43 @@ def main(argv: list[str] | None = None) -> int:
     interface, channel, dbc, fd, period, counter, session = (a.interface, a.channel, a.dbc, bool(a.fd), a.period,
                                                              a.counter or "echo", not a.no_session)
     options: dict = {}
+    key_file = a.key_file
     if a.bus_json:
         info = json.loads(Path(a.bus_json).read_text())
         if info["protocol"] != PROTOCOL_VERSION:
             print(f"{a.bus_json}: protocol {info['protocol']}, this controller speaks {PROTOCOL_VERSION}",
                   file=sys.stderr)
             return 2
-        if info["e2e"] != "crc":
-            print(f"{a.bus_json}: bus.e2e = {info['e2e']!r}: this example implements 'crc' only", file=sys.stderr)
+        if info["e2e"] not in ("crc", "mac"):
+            print(f"{a.bus_json}: bus.e2e = {info['e2e']!r}: this example implements 'crc' and 'mac'",
+                  file=sys.stderr)
             return 2
+        if info["e2e"] == "crc":
+            key_file = None
+        elif key_file is None:
+            key_file = info["key_file"]
         interface, channel, dbc, fd = info["interface"], info["channel"], info["dbc"], info["fd"]
         period, session, options = info["controller"]["period_s"], info["session"], info.get("options", {})
         counter = a.counter or info["controller"]["counter"]
         frames = info["frames"]
     if not channel or not dbc:
         ap.error("give --bus-json, or --channel and --dbc")
+    if key_file is not None and not fd:
+        ap.error('bus.e2e = "mac" needs CAN FD frames (the 10-byte trailer)')
+    key = read_key(key_file) if key_file is not None else None
     db = cantools.database.load_file(dbc)
     pid = Pid(floats(a.kp), floats(a.ki), floats(a.kd), a.N, floats(a.limit), period)
     bus = can.Bus(interface=interface, channel=channel, fd=fd, **options)
     ctl = Controller(bus, db, frames, fd=fd, period_s=period, counter=counter, use_session=session,
-                     positions=a.positions.split(","), commands=a.commands.split(","), pid=pid)
+                     positions=a.positions.split(","), commands=a.commands.split(","), pid=pid, key=key)
 
     def on_signal(*_):
         ctl.stopped = True
 
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
-    print(f"pid_controller: {interface} channel {channel}, {dbc}, counter {counter}", flush=True)
+    print(f"pid_controller: {interface} channel {channel}, {dbc}, counter {counter}, "
+          f"e2e {'mac' if key is not None else 'crc'}", flush=True)
     try:
         while True:
             how = ctl.run_once()
