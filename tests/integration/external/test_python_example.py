@@ -1,13 +1,15 @@
 """The external controller of ``examples/external_python`` (python-can + cantools, nothing of
 hil) against a real rig: started first on a fixed channel, or second from the line ``hil run``
 prints and the run's ``bus.json``; in lockstep it gives the built-in pid's run to float32
-precision, in realtime it closes the loop in both counter modes (the ECU mode too), and it ends
-with the rig's end-of-run frame."""
+precision (with ``bus.e2e = "mac"`` too, where a wrong key is refused by name), in realtime it
+closes the loop in both counter modes (the ECU mode too), and it ends with the rig's end-of-run
+frame."""
 
 from __future__ import annotations
 
 import json
 import re
+import secrets
 import subprocess
 import sys
 import uuid
@@ -75,12 +77,14 @@ def test_the_python_example_started_first_gives_the_builtin_pid_run_in_lockstep(
 
 
 def _hil_run_with_example(rig_config_dir: Path, tmp_path: Path, overrides: list[str],
-                          example_args: tuple[str, ...] = ()) -> tuple[dict, str, str]:
-    """``hil run`` in realtime with an external controller; the example started second from
-    the line hil run prints. Returns the summary, hil run's and the example's output."""
+                          example_args: tuple[str, ...] = (), clock: list[str] = REALTIME,
+                          ends_with_the_run: bool = True) -> tuple[dict, str, str]:
+    """``hil run`` (realtime unless ``clock`` says otherwise) with an external controller; the
+    example started second from the line hil run prints (stopped with SIGTERM after the run
+    unless it ``ends_with_the_run``). Returns the summary, hil run's and the example's output."""
     argv = [sys.executable, "-m", "hil", "run", str(rig_config_dir / "s001_pid.toml"), "--out", str(tmp_path),
             "--quiet", "--set", "controller.launch='external'",
-            *sum((["--set", o] for o in [*COMMON, *REALTIME, *overrides]), [])]
+            *sum((["--set", o] for o in [*COMMON, *clock, *overrides]), [])]
     rig = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     lines, example = [], None
     try:
@@ -97,6 +101,8 @@ def _hil_run_with_example(rig_config_dir: Path, tmp_path: Path, overrides: list[
     finally:
         if rig.poll() is None:
             rig.kill()
+        if example is not None and not ends_with_the_run:
+            example.terminate()
         out = finish(example) if example is not None else ""
     text = "".join(lines)
     assert example is not None, text
@@ -134,3 +140,35 @@ def test_the_python_example_in_ecu_mode_runs_on_its_own_counter_and_the_rig_meas
     assert summary["bus"]["rejected"].get("counter_jump", 0) == 0
     for name, m in builtin_pid["summary"]["metrics"].items():  # closed as the built-in law closes it
         assert 0.5 * m["max_abs"] < summary["metrics"][name]["max_abs"] < 3.0 * m["max_abs"], name
+
+
+def test_the_python_example_with_a_mac_gives_the_builtin_pid_run_in_lockstep_and_a_wrong_key_is_refused(
+        rig_config_dir: Path, tmp_path: Path, builtin_pid: dict) -> None:
+    """``bus.e2e = "mac"`` (CAN FD): the example takes the key from bus.json's ``key_file`` and
+    closes the loop as the built-in law does; with another key its frames are refused by name."""
+    summary, text, out = _hil_run_with_example(rig_config_dir, tmp_path / "mac", ["bus.e2e='mac'"],
+                                               clock=["clock.mode='lockstep'"])
+    assert summary["exit_reason"] == "completed", text + out
+    assert "e2e mac" in out and "run ended (stopped), 1500 updates" in out, out
+    assert not any(summary["bus"]["rejected"].values()), summary["bus"]["rejected"]
+    (run_dir,) = (tmp_path / "mac").glob("*/")
+    trace = pq.read_table(run_dir / "trace.parquet")
+    ref = builtin_pid["trace"]
+    for column in ("cmd.tau1", "cmd.tau2", "y.theta1", "y.theta2"):
+        np.testing.assert_allclose(trace[column].to_numpy(), ref[column].to_numpy(), rtol=1e-6, atol=1e-6,
+                                   err_msg=column)
+    for name, m in builtin_pid["summary"]["metrics"].items():
+        for key in ("max_abs", "rms", "iae"):
+            assert summary["metrics"][name][key] == pytest.approx(m[key], rel=1e-6), (name, key)
+    # the other side: a key that is not the run's (without a session the example sends READY at
+    # once; with one it would refuse the start frame's MAC and send nothing)
+    wrong = tmp_path / "other.key"
+    wrong.write_text(secrets.token_hex(32) + "\n")
+    summary, text, out = _hil_run_with_example(
+        rig_config_dir, tmp_path / "wrong", ["bus.e2e='mac'", "bus.session=false", "controller.ready_timeout_s=20"],
+        example_args=("--key-file", str(wrong)), clock=["clock.mode='lockstep'"], ends_with_the_run=False)
+    message = summary["message"]
+    assert summary["exit_reason"] == "controller_failed", message
+    assert " frames from the controller rejected: " in message, message
+    assert " bad MAC (frame 0x210 (CTRL_STATUS) seq " in message and "docs/protocol.md#mac" in message, message
+    assert summary["wall_time_s"] < 10, message  # named by the boundary diagnosis, not the READY timeout
