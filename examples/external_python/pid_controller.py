@@ -19,7 +19,15 @@ Two counter modes (docs/protocol.md, "Commands and clock modes"):
 
 The process ends when the rig's end-of-run frame ``RIG_STOP`` arrives (``--rearm``: it waits
 for the next run's start frame instead), or on SIGTERM / Ctrl-C. On a real bus, use
-``--interface socketcan --channel can0``. ``bus.e2e = "mac"`` is not implemented here.
+``--interface socketcan --channel can0``.
+
+``bus.e2e = "mac"`` (CAN FD only; docs/protocol.md, "MAC"): the key is the file bus.json's
+``key_file`` names (``RUN_DIR/bus.key``: 64 hex digits and a newline), or ``--key-file FILE``
+(which also turns the MAC on without bus.json). Every frame then carries the 32-bit counter (its
+high half at byte L, the DBC length) and the first 8 bytes of HMAC-SHA256 (stdlib ``hmac``),
+zeros up to the CAN FD length, the CRC over all of it; received frames with a bad MAC are
+refused, the start frame's too (a start frame refused for its MAC is reported once: the key file
+of another run?).
 """
 
 from __future__ import annotations
