@@ -113,9 +113,12 @@ def runs_table(runs: Sequence[RunData], diffs: Sequence[dict]) -> tuple[list[str
     names = short_keys(sorted({k for d in diffs for k in d}))
     rows = []
     for r, diff in zip(runs, diffs, strict=True):
-        stats = r.summary.get("controller", {}).get("stats", {}).get("compute_us", {})
+        # several controllers: the slowest one's (each has its period to itself)
+        stats = [c.get("stats", {}).get("compute_us", {})
+                 for c in r.summary.get("controllers", [r.summary.get("controller", {})])]
         period_us = float(r.config.get("controller", {}).get("period_s", 0.0)) * 1e6
-        p50, p99 = stats.get("p50", float("nan")), stats.get("p99", float("nan"))
+        p50 = max((s.get("p50", float("nan")) for s in stats), default=float("nan"))
+        p99 = max((s.get("p99", float("nan")) for s in stats), default=float("nan"))
         rows.append([r.legend, str(r.run_dir), r.law, r.plant,
                      str(r.summary.get("clock", r.config.get("clock", {}).get("mode", ""))),
                      str(r.summary.get("exit_reason", "no summary.json")),

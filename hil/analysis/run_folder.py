@@ -192,6 +192,19 @@ def tracked_signals(config: dict[str, Any], names: list[str]) -> list[str]:
     return tracked
 
 
+def shared_controller(config: dict[str, Any]) -> dict[str, Any]:
+    """A run of several controllers (``[controllers.<name>]``) gets the ``controller`` table a
+    report reads (name, period, launch) from theirs, as the rig fills it in (hil.config.controllers)."""
+    several = config.get("controllers") or {}
+    if several and "controller" not in config:
+        tables = list(several.items())
+        config["controller"] = {
+            "name": ", ".join(str(cc.get("name") or table) for table, cc in tables), "law": "", "params": {},
+            "period_s": tables[0][1].get("period_s", 0.001), "counter": tables[0][1].get("counter", "echo"),
+            "launch": "external" if all(cc.get("launch") == "external" for _, cc in tables) else "child"}
+    return config
+
+
 def load_run(run_dir: str | Path, *, with_trace: bool = True) -> RunData:
     """Read a run folder; ``ReportError`` names the file that is missing or unreadable, and the
     columns a trace of an older schema lacks. ``with_trace=False`` reads only config and summary
@@ -199,7 +212,7 @@ def load_run(run_dir: str | Path, *, with_trace: bool = True) -> RunData:
     d = Path(run_dir)
     if not d.is_dir():
         raise ReportError(f"{d}: no such run folder")
-    config = _read_toml(d / "config.toml")
+    config = shared_controller(_read_toml(d / "config.toml"))
     summary = _read_summary(d / "summary.json")
     disturbed = set(config.get("scenario", {}).get("disturbance", {}))
     plant_inputs = [n for n in config.get("plant", {}).get("inputs", []) if n not in disturbed]

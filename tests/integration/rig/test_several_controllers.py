@@ -2,7 +2,7 @@
 command and status frames, supervised each, a watchdog each, and a lockstep step that waits for
 all of them. The reference is the same rig with one controller: paper 001's independent-joint
 PID on the vertical two-link arm (s001_pid.toml), split into one PID process per joint
-(s001_pid_per_joint.toml)."""
+(arm2_pid_per_joint.toml)."""
 
 from __future__ import annotations
 
@@ -37,7 +37,7 @@ def test_one_pid_process_per_joint_reproduces_the_two_joint_pid(rig_config_dir, 
     to the bit, over the first set-point step of link 1 (t = 1 s) and its overshoot."""
     duration = "scenario.duration_s=3.0"
     _, one = _run(rig_config_dir, tmp_path, "s001_pid.toml", duration)
-    rig, two = _run(rig_config_dir, tmp_path, "s001_pid_per_joint.toml", duration)
+    rig, two = _run(rig_config_dir, tmp_path, "arm2_pid_per_joint.toml", duration)
     assert one.exit_reason == two.exit_reason == "completed", two.summary.get("message")
     a, b = read_trace(one.run_dir / "trace.parquet"), read_trace(two.run_dir / "trace.parquet")
     columns = [c for c in b if c.startswith(SIGNAL_PREFIXES)]
@@ -73,7 +73,7 @@ def test_one_pid_process_per_joint_reproduces_the_two_joint_pid(rig_config_dir, 
 def test_a_paused_controller_trips_its_own_watchdog(rig_config_dir, tmp_path):
     """Realtime, joint 2's process stopped (SIGSTOP) at 0.5 s: its watchdog trips and names it,
     joint 1's (fed all along) does not, the plant goes to its safe state, and the folder is whole."""
-    rig, result = _run(rig_config_dir, tmp_path, "s001_pid_per_joint.toml", "clock.mode='realtime'",
+    rig, result = _run(rig_config_dir, tmp_path, "arm2_pid_per_joint.toml", "clock.mode='realtime'",
                        "scenario.duration_s=3.0", "watchdog.timeout_periods=200",
                        "faults=[{name='stop2', kind='controller.pause', controller='joint2', start_s=0.5}]")
     assert result.exit_reason == "watchdog", result.summary.get("message")
@@ -89,7 +89,7 @@ def test_a_paused_controller_trips_its_own_watchdog(rig_config_dir, tmp_path):
 
 def test_a_killed_controller_of_several_is_named(rig_config_dir, tmp_path):
     """Lockstep, joint 1's process killed at 0.3 s: the run ends controller_failed naming it."""
-    _, result = _run(rig_config_dir, tmp_path, "s001_pid_per_joint.toml", "scenario.duration_s=2.0",
+    _, result = _run(rig_config_dir, tmp_path, "arm2_pid_per_joint.toml", "scenario.duration_s=2.0",
                      "faults=[{name='kill1', kind='controller.kill', controller='joint1', start_s=0.3}]")
     assert result.exit_reason == "controller_failed"
     assert "controller 'joint1'" in result.summary["message"] and "SIGKILL" in result.summary["message"]
@@ -98,7 +98,7 @@ def test_a_killed_controller_of_several_is_named(rig_config_dir, tmp_path):
 def test_a_controller_that_never_gets_ready_is_named_among_several(rig_config_dir, tmp_path):
     """joint2 is external and nobody starts it: the READY timeout (the longest of the controllers')
     names it and says joint1 was ready."""
-    _, result = _run(rig_config_dir, tmp_path, "s001_pid_per_joint.toml", "controllers.joint2.launch='external'",
+    _, result = _run(rig_config_dir, tmp_path, "arm2_pid_per_joint.toml", "controllers.joint2.launch='external'",
                      "controllers.joint1.ready_timeout_s=4.0", "controllers.joint2.ready_timeout_s=4.0")
     assert result.exit_reason == "controller_failed"
     message = result.summary["message"]
@@ -107,7 +107,7 @@ def test_a_controller_that_never_gets_ready_is_named_among_several(rig_config_di
 
 
 def test_config_problems_of_several_controllers_name_the_table(rig_config_dir):
-    path = rig_config_dir / "s001_pid_per_joint.toml"
+    path = rig_config_dir / "arm2_pid_per_joint.toml"
     with pytest.raises(ConfigError) as err:
         load_rig(path, ["controllers.joint2.period_s=0.002",
                         "faults=[{name='p', kind='controller.pause', controller='joint3'}]"])
