@@ -332,6 +332,9 @@ class LoopbackBus(BusABC):
         self._pending_fd = os.eventfd(0, os.EFD_NONBLOCK | os.EFD_CLOEXEC)
         self._epoll.register(self._pending_fd, select.EPOLLIN)
         self._pending_set = False
+        # that eventfd costs a write and a read per message of several frames: kept only once
+        # someone took fileno() to wait on (recv itself knows from _rx_next)
+        self._fileno_taken = False
 
         self._tx_lock = threading.Lock()
         self._tx_buf = bytearray(_DATAGRAM_MAX)
@@ -758,7 +761,7 @@ class LoopbackBus(BusABC):
             return None, False
         if end < n:  # more frames follow in this message
             self._rx_next, self._rx_end = end, n
-            if not self._pending_set:
+            if self._fileno_taken and not self._pending_set:
                 os.eventfd_write(self._pending_fd, 1)
                 self._pending_set = True
         elif off:
@@ -794,6 +797,11 @@ class LoopbackBus(BusABC):
 
     def fileno(self) -> int:
         """The receive side (an epoll fd): readable when a frame is waiting."""
+        if not self._fileno_taken:
+            self._fileno_taken = True
+            if self._rx_next and not self._pending_set:  # frames of a message already read wait
+                os.eventfd_write(self._pending_fd, 1)
+                self._pending_set = True
         return self._epoll_fd
 
     # ------------------------------------------------------------------ lifecycle
