@@ -168,7 +168,9 @@ class FrameCodec:
         self.mode = self._choose_mode()
         if self.mode == "float32_view":
             self._rx = bytearray(self.wire_length)
-            self._tx_f32 = np.frombuffer(self._buf, dtype="<f4", count=n, offset=HEADER_BYTES)
+            # encode packs the values' Python floats with seq (struct's float32 rounding is the C
+            # cast numpy's assignment does); decode copies through a float32 view
+            self._pack = struct.Struct(f"<HH{n}f")
             self._rx_f32 = np.frombuffer(self._rx, dtype="<f4", count=n, offset=HEADER_BYTES)
         elif self.mode == "struct":
             self._struct = self._compile_struct()
@@ -184,6 +186,9 @@ class FrameCodec:
         # too; without one the single max/min test suffices.
         self._ranged = self.mode != "cantools" and any(
             lo > -self._limit or hi < self._limit for lo, hi in self._raw_bounds)
+        # what the all-float fast paths compare each value with: the signal's range where the DBC
+        # narrows one (within the float type's), else the float type's
+        self._checks = self._raw_bounds if self._ranged else [(-self._limit, self._limit)] * n
 
     @classmethod
     def from_dbc(cls, path: str | os.PathLike[str], message_name: str) -> FrameCodec:
@@ -298,16 +303,17 @@ class FrameCodec:
         elif self._typed:
             self._encode_typed(seq, values)
         else:
-            # NaN fails both comparisons, ±inf and float32 overflow fail one.
-            if self._n and not (values.max() <= self._limit and values.min() >= -self._limit):
-                self._refuse(values)
-            if self._ranged and not self._fits_dbc_range(values):
-                self._refuse(values)
+            floats = values.tolist()
+            # a frame holds a handful of signals: Python compares beat numpy's max and min; NaN
+            # fails both comparisons, ±inf and float32 overflow fail one
+            for v, (lo, hi) in zip(floats, self._checks, strict=True):
+                if not lo <= v <= hi:
+                    self._refuse(values)
+                    break
             if mode == "float32_view":
-                self._tx_f32[:] = values
-                _U16.pack_into(self._buf, 0, seq & 0xFFFF)
+                self._pack.pack_into(self._buf, 0, seq & 0xFFFF, 0, *floats)
             else:
-                self._struct.pack_into(self._buf, 0, seq & 0xFFFF, 0, *values.tolist())
+                self._struct.pack_into(self._buf, 0, seq & 0xFFFF, 0, *floats)
         if self._mac_key is not None:
             counter = seq & 0xFFFF_FFFF
             _U16.pack_into(self._buf, self.length, counter >> 16)
@@ -318,21 +324,24 @@ class FrameCodec:
         _U16.pack_into(self._buf, 2, crc)
         return self._buf
 
-    def decode(self, data: bytes | bytearray | memoryview) -> tuple[int, np.ndarray]:
-        """``(seq, values)`` of a received frame; ``values`` is the codec's own array."""
+    def decode(self, data: bytes | bytearray | memoryview, out: np.ndarray | None = None) -> tuple[int, np.ndarray]:
+        """``(seq, values)`` of a received frame; ``values`` is ``out`` (float64, one per signal:
+        a ``FrameSet`` passes its slice of the role's vector, saving a copy), else the codec's own array."""
         if len(data) != self.wire_length:
             raise CodecError(f"{self._where}: frame has {len(data)} bytes, expected {self.wire_length}")
+        if out is None:
+            out = self._out
         mode = self.mode
         if mode == "float32_view":
             rx = self._rx
             rx[:] = data
-            self._out[:] = self._rx_f32
-            return rx[0] | (rx[1] << 8), self._out
+            out[:] = self._rx_f32
+            return rx[0] | (rx[1] << 8), out
         if mode == "struct":
             fields = self._struct.unpack_from(data)
-            self._out[:] = fields[2:]
-            return fields[0], self._out
-        return self._decode_cantools(data)
+            out[:] = fields[2:]
+            return fields[0], out
+        return self._decode_cantools(data, out)
 
     def _encode_typed(self, seq: int, values: np.ndarray) -> None:
         """struct mode with integer fields: range and integrality of every value in one Python pass
@@ -352,13 +361,6 @@ class FrameCodec:
             args[k] = v
             k += 1
         self._struct.pack_into(self._buf, 0, *args)
-
-    def _fits_dbc_range(self, values: np.ndarray) -> bool:
-        # a frame has a handful of signals: Python compares beat four numpy calls (~0.5 vs 2.4 us)
-        for v, (lo, hi) in zip(values.tolist(), self._raw_bounds, strict=True):
-            if not lo <= v <= hi:  # NaN fails too
-                return False
-        return True
 
     # ------------------------------------------------------------------ off the common path
 
@@ -394,14 +396,13 @@ class FrameCodec:
             raise CodecError(f"{self._where}: {exc}") from exc
         self._buf[:self.length] = encoded
 
-    def _decode_cantools(self, data: bytes | bytearray | memoryview) -> tuple[int, np.ndarray]:
+    def _decode_cantools(self, data: bytes | bytearray | memoryview, out: np.ndarray) -> tuple[int, np.ndarray]:
         try:
             fields: Mapping[str, object] = self.message.decode(
                 bytes(data[:self.length]), decode_choices=False, scaling=True
             )
         except (cantools.database.DecodeError, ValueError) as exc:
             raise CodecError(f"{self._where}: cannot decode: {exc}") from exc
-        out = self._out
         for i, name in enumerate(self.signal_names):
             out[i] = float(fields[name])  # type: ignore[arg-type]
         return int(fields[SEQ_SIGNAL]), out  # type: ignore[call-overload]

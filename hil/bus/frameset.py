@@ -56,6 +56,8 @@ class FrameSet:
             self.names.extend(sig)
             self.codecs.append(codec)
         self.values = np.zeros(len(self.names))
+        # each frame's slice of ``values``: accept decodes into it
+        self._views = [self.values[slot] for slot in self._slots]
         #: per signal of ``values``: can a NaN/±inf be sent in it (an IEEE float signal, ``nonfinite_ok``)
         self.carries_nonfinite = np.array(
             [nonfinite_ok and c.message.get_signal_by_name(n).is_float for c in self.codecs for n in c.signal_names],
@@ -109,8 +111,7 @@ class FrameSet:
     def accept(self, key: int, data: bytes | bytearray) -> int:
         """Decode an E2E-checked frame into the flat vector; returns its seq (low 16 bits)."""
         i = self._index_of_id[key]
-        seq, vals = self.codecs[i].decode(data)
-        self.values[self._slots[i]] = vals
+        seq = self.codecs[i].decode(data, self._views[i])[0]
         self._seq[i] = seq
         return seq
 
