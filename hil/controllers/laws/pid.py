@@ -63,57 +63,51 @@ class PidLaw(ControlLaw):
         self.internal_names = integrals + derivatives + saturated
         self.internal_groups = {"integrator": integrals, "filter": derivatives, "saturation": saturated}
         self._n = n
-        self._err_int = np.zeros(n)
-        self._err_d = np.zeros(n)
-        self._err_prev = np.zeros(n)
-        self._err = np.zeros(n)
-        self._raw = np.zeros(n)
+        # A handful of joints: the update runs in Python floats, the same IEEE operations in the
+        # same order as numpy's elementwise ones (bit-identical outputs) without ~15 numpy calls.
+        self._err_int = [0.0] * n
+        self._err_d = [0.0] * n
+        self._err_prev = [0.0] * n
+        self._sat = [False] * n
         self._out = np.zeros(n)
-        self._tmp = np.zeros(n)
-        self._sat = np.zeros(n, dtype=bool)
         self._internals = np.zeros(3 * n)
-        self._neg_limit = -self.limit
-        self._blocked = np.zeros(n, dtype=bool)
-        self._push = np.zeros(n)
-        self._d_den = 1.0 + self.filter_coeff_per_s * self.period_s
+        self._filter_coeff = float(self.filter_coeff_per_s)
+        self._dt = float(self.period_s)
+        self._d_den = 1.0 + self._filter_coeff * self._dt
+        self._joints = list(zip(self.kp.tolist(), self.ki.tolist(), self.kd.tolist(), (-self.limit).tolist(),
+                                self.limit.tolist(), strict=True))
 
     def reset(self, y0: np.ndarray, ref0: np.ndarray) -> None:
         """∫e = 0, D = 0 (docs/models/README.md#scenarios); e(−1) = e(0) so there is no derivative kick at t = 0."""
-        self._err_int[:] = 0.0
-        self._err_d[:] = 0.0
-        np.subtract(ref0, y0, out=self._err_prev)
-        self._sat[:] = False
+        n = self._n
+        self._err_int[:] = [0.0] * n
+        self._err_d[:] = [0.0] * n
+        self._err_prev[:] = [r - y for r, y in zip(ref0.tolist(), y0.tolist(), strict=True)]
+        self._sat[:] = [False] * n
 
     def update(self, t_s: float, y: np.ndarray, ref: np.ndarray) -> np.ndarray:
-        err, tmp = self._err, self._tmp
-        np.subtract(ref, y, out=err)
-        # filtered derivative, backward Euler (docs/models/p001_pid_mpc.md#controllers)
-        np.subtract(err, self._err_prev, out=tmp)
-        tmp *= self.filter_coeff_per_s
-        tmp += self._err_d
-        np.divide(tmp, self._d_den, out=self._err_d)
-        self._err_prev[:] = err
-        # raw output uses the integral up to k−1 (forward-Euler integrator)
-        np.multiply(self.kp, err, out=self._raw)
-        np.multiply(self.ki, self._err_int, out=tmp)
-        self._raw += tmp
-        np.multiply(self.kd, self._err_d, out=tmp)
-        self._raw += tmp
-        np.clip(self._raw, self._neg_limit, self.limit, out=self._out)
-        np.not_equal(self._raw, self._out, out=self._sat)
-        np.multiply(err, self.period_s, out=tmp)
-        if self.anti_windup == "clamp":
-            # conditional integration: freeze where saturated and e pushes further into the limit
-            np.multiply(err, self._raw, out=self._push)
-            np.greater(self._push, 0.0, out=self._blocked)
-            self._blocked &= self._sat
-            np.putmask(tmp, self._blocked, 0.0)
-        self._err_int += tmp
-        return self._out
+        err_int, err_d, err_prev, sat, out = self._err_int, self._err_d, self._err_prev, self._sat, self._out
+        filter_coeff, d_den, dt = self._filter_coeff, self._d_den, self._dt
+        clamp = self.anti_windup == "clamp"
+        for j, (r, pos, (kp, ki, kd, lo, hi)) in enumerate(zip(ref.tolist(), y.tolist(), self._joints, strict=True)):
+            e = r - pos
+            # filtered derivative, backward Euler (docs/models/p001_pid_mpc.md#controllers)
+            d = ((e - err_prev[j]) * filter_coeff + err_d[j]) / d_den
+            err_d[j] = d
+            err_prev[j] = e
+            # raw output uses the integral up to k−1 (forward-Euler integrator)
+            raw = kp * e + ki * err_int[j] + kd * d
+            # np.clip's result: the limit beyond it, NaN stays NaN
+            o = hi if raw > hi else lo if raw < lo else raw
+            out[j] = o
+            saturated = sat[j] = raw != o
+            step = e * dt
+            if clamp and saturated and e * raw > 0.0:
+                # conditional integration: frozen while saturated and e pushes further into the limit
+                step = 0.0
+            err_int[j] += step
+        return out
 
     def internals(self) -> np.ndarray:
-        n = self._n
-        self._internals[:n] = self._err_int
-        self._internals[n:2 * n] = self._err_d
-        self._internals[2 * n:] = self._sat
+        self._internals[:] = self._err_int + self._err_d + self._sat
         return self._internals
