@@ -150,6 +150,7 @@ class ControllerRuntime:
         y, ref = self._y, self._ref
         y_idx, ref_idx, cmd_idx = self._y_idx, self._ref_idx, self._cmd_idx
         cmd_values = commands.values
+        sensor_values, setpoint_values = sensors.values, setpoints.values
         period_s = self.rig.config.controller.period_s
         period_ns = round(period_s * 1e9)
         ratio = max(1, round(period_s / self.rig.config.plant.step_s))
@@ -194,8 +195,9 @@ class ControllerRuntime:
             if seq == last_seq or not (sensors.complete(seq) and setpoints.complete(seq)):
                 continue
             counter = checker.counter  # the full counter (32 bits with a MAC) of step seq
-            np.take(sensors.values, y_idx, out=y)
-            np.take(setpoints.values, ref_idx, out=ref)
+            # the ndarray methods: np.take is a Python wrapper around them
+            sensor_values.take(y_idx, out=y)
+            setpoint_values.take(ref_idx, out=ref)
             k_total = seq if k_total < 0 else k_total + ((seq - last_seq) & 0xFFFF)
             if not started:
                 law.reset(y, ref)
@@ -206,8 +208,11 @@ class ControllerRuntime:
             if self.updates == 0:  # the law's output contract, checked once
                 check_law_output(law, u, self.law_name)
             cmd_values[cmd_idx] = u
-            if not np.isfinite(cmd_values, out=self._finite).all():
-                self._nonfinite_command(cmd_values, k_total)
+            for v in cmd_values.tolist():
+                if v - v != 0.0:  # NaN or ±inf; a few floats compared cost less than np.isfinite().all()
+                    np.isfinite(cmd_values, out=self._finite)
+                    self._nonfinite_command(cmd_values, k_total)
+                    break
             commands.send(bus, counter, cmd_values, 0.0)  # never waits: a full queue drops, counted
             self.compute_ns[self.updates % MAX_TIMING_SAMPLES] = perf() - t0
             self.updates += 1
