@@ -106,6 +106,13 @@ _F_FD = 0x08
 _F_BRS = 0x10
 _F_ESI = 0x20
 _F_OWN = 0x40  # set only on the copy a bus sends to itself (receive_own_messages)
+# per flags byte, the Message fields it sets (is_extended_id, is_remote_frame, is_error_frame,
+# is_fd, is_rx, bitrate_switch, error_state_indicator): one lookup instead of seven tests a frame
+_FLAG_FIELDS = tuple(
+    (bool(f & _F_EXTENDED), bool(f & _F_REMOTE), bool(f & _F_ERROR), bool(f & _F_FD), not f & _F_OWN,
+     bool(f & _F_BRS), bool(f & _F_ESI))
+    for f in range(256)
+)
 
 # CAN FD carries only the lengths in FD_LENGTHS; other lengths are padded up.
 _FD_PADDED = tuple(next(n for n in FD_LENGTHS if n >= k) for k in range(_MAX_DATA + 1))
@@ -126,6 +133,7 @@ _Message = can.Message
 _new_message = can.Message.__new__
 #: at most this many frames travel in one message (hold / release)
 _BATCH_FRAMES = 16
+_FD_SETSIZE = 1024  # select.select refuses higher fds
 _MESSAGE_MAX = _BATCH_FRAMES * _DATAGRAM_MAX
 
 
@@ -320,8 +328,8 @@ class LoopbackBus(BusABC):
         self._epoll = select.epoll()
         self._epoll.register(self._listener_fd, select.EPOLLIN)
         self._epoll_fd = self._epoll.fileno()
-        self._rx_select = [self._epoll_fd]
         self._conns: dict[int, socket.socket] = {}  # fd -> accepted connection (one per sender)
+        self._wait_set()
         self._ready: deque[socket.socket] = deque()  # connections that may hold a frame
         self._rx_buf = bytearray(_MESSAGE_MAX + 1)  # +1 detects an oversize message
         # a message with several frames: where the next one starts and where the message ends
@@ -674,11 +682,20 @@ class LoopbackBus(BusABC):
         self._conns[conn.fileno()] = conn
         self._epoll.register(conn.fileno(), select.EPOLLIN)
         self._ready.append(conn)  # a sender may have written before we accepted
+        self._wait_set()
+
+    def _wait_set(self) -> None:
+        """What a recv that found nothing waits on: the listener and the connections themselves,
+        so that the select both waits and says which are readable (no second epoll poll after it);
+        select takes fds below FD_SETSIZE only, above that it waits on the epoll fd instead."""
+        fds = [self._listener_fd, *self._conns]
+        self._rx_select = fds if max(fds) < _FD_SETSIZE else [self._epoll_fd]
 
     def _drop_conn(self, conn: socket.socket) -> None:
         fd = conn.fileno()
         if self._conns.pop(fd, None) is not None:
             self._epoll.unregister(fd)
+            self._wait_set()
         conn.close()
 
     def _accept_all(self) -> None:
@@ -689,10 +706,19 @@ class LoopbackBus(BusABC):
                 return
             self._add_conn(conn)
 
-    def _read_frame(self) -> int:
-        """Read one frame into the receive buffer without blocking; its size, or 0 if none."""
+    def _read_frame(self, readable: list[int] | None = None) -> int:
+        """Read one frame into the receive buffer without blocking; its size, or 0 if none.
+        ``readable``: the fds a select just reported (else epoll is asked)."""
         ready = self._ready
         buf = self._rx_buf
+        if readable is not None and readable[0] != self._epoll_fd:
+            conns = self._conns
+            for fd in readable:
+                conn = conns.get(fd)
+                if conn is not None:
+                    ready.append(conn)
+                else:  # the listener: a new sender
+                    self._accept_all()
         while True:
             while ready:
                 conn = ready.popleft()
@@ -737,9 +763,10 @@ class LoopbackBus(BusABC):
                     if remaining is not None and remaining <= 0:
                         return None, False
                     # select, not epoll.poll: epoll's timeout is whole milliseconds
-                    if not select.select(self._rx_select, (), (), remaining)[0]:
+                    readable = select.select(self._rx_select, (), (), remaining)[0]
+                    if not readable:
                         return None, False
-                    n = self._read_frame()
+                    n = self._read_frame(readable)
         except (OSError, ValueError) as exc:
             raise LoopbackError(f"{self.channel_info}: receive failed: {exc}") from exc
         return self._parse(0, n)
@@ -776,15 +803,10 @@ class LoopbackBus(BusABC):
         msg = _new_message(_Message)
         msg.timestamp = timestamp
         msg.arbitration_id = frame_id
-        msg.is_extended_id = bool(flags & _F_EXTENDED)
-        msg.is_remote_frame = remote = bool(flags & _F_REMOTE)
-        msg.is_error_frame = bool(flags & _F_ERROR)
+        (msg.is_extended_id, msg.is_remote_frame, msg.is_error_frame, msg.is_fd, msg.is_rx, msg.bitrate_switch,
+         msg.error_state_indicator) = _FLAG_FIELDS[flags]
         msg.channel = self.channel_name
-        msg.is_fd = bool(flags & _F_FD)
-        msg.is_rx = not flags & _F_OWN
-        msg.bitrate_switch = bool(flags & _F_BRS)
-        msg.error_state_indicator = bool(flags & _F_ESI)
-        msg.data = bytearray() if remote else buf[start:end]
+        msg.data = bytearray() if flags & _F_REMOTE else buf[start:end]
         msg.dlc = dlc
         return msg, False
 

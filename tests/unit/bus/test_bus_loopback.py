@@ -217,6 +217,21 @@ def test_recv_timeout_returns_none_and_fileno_selects(can_runtime_dir: Path) -> 
         assert b.recv(0) is not None
 
 
+def test_a_bus_with_fds_beyond_select_waits_on_its_epoll_fd(can_runtime_dir: Path,
+                                                             monkeypatch: pytest.MonkeyPatch) -> None:
+    """recv waits with select on the connections themselves; an fd above FD_SETSIZE (here: every
+    fd) makes it wait on the epoll fd instead, and frames of a late joiner still arrive."""
+    monkeypatch.setattr("hil.bus.loopback._FD_SETSIZE", 0)
+    with open_bus() as a, open_bus() as b:
+        threading.Timer(0.05, a.send, (can.Message(arbitration_id=9, data=b"1"),)).start()
+        got = b.recv(2.0)
+        assert got is not None and got.arbitration_id == 9
+        with open_bus() as c:
+            threading.Timer(0.05, c.send, (can.Message(arbitration_id=10, data=b"2"),)).start()
+            got = b.recv(2.0)
+            assert got is not None and got.arbitration_id == 10
+
+
 def test_notifier_with_buffered_reader(can_runtime_dir: Path) -> None:
     with open_bus() as a, open_bus() as b:
         reader = can.BufferedReader()
