@@ -72,6 +72,7 @@ from __future__ import annotations
 import contextlib
 import errno
 import fcntl
+import logging
 import mmap
 import os
 import re
@@ -130,6 +131,7 @@ _CAN_ERR_CRTL = 0x004
 _CAN_ERR_CRTL_RX_OVERFLOW = 0x01
 _ERROR_DLC = 8
 _Message = can.Message
+_BUS_LOG = logging.getLogger("can.bus")  # where BusABC.recv logs each received frame
 _new_message = can.Message.__new__
 #: at most this many frames travel in one message (hold / release)
 _BATCH_FRAMES = 16
@@ -747,6 +749,31 @@ class LoopbackBus(BusABC):
                     conn = self._conns.get(fd)
                     if conn is not None:
                         ready.append(conn)
+
+    def recv(self, timeout: float | None = None) -> can.Message | None:
+        """python-can's ``BusABC.recv``, the same contract and the same debug log (logger
+        ``can.bus``), without that wrapper's per-frame work when the bus has no filters (the rig's
+        and the controller's): a frame is returned as ``_recv_internal`` made it."""
+        if self._filters is not None:
+            return super().recv(timeout)
+        recv = self._recv_internal
+        if timeout is not None and timeout > 0:
+            deadline = time.monotonic() + timeout
+            msg = recv(timeout)[0]
+            while msg is None:  # the timeout, or a frame not returned (malformed, an ignored error frame)
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    return None
+                msg = recv(remaining)[0]
+        else:
+            msg = recv(timeout)[0]
+            while msg is None and timeout is None:
+                msg = recv(None)[0]
+            if msg is None:
+                return None
+        if _BUS_LOG.isEnabledFor(self.RECV_LOGGING_LEVEL):
+            _BUS_LOG.log(self.RECV_LOGGING_LEVEL, "Received: %s", msg)
+        return msg
 
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
         off = self._rx_next
