@@ -69,8 +69,10 @@ def recording(tmp_path_factory) -> Path:
 
 def _replay_into_a_run(rig_config_dir: Path, tmp: Path, log: Path):
     channel = f"rep-{uuid.uuid4().hex[:8]}"
-    # long enough that the player (a new Python process) starts while the run still goes
-    rig = _lockstep(rig_config_dir, channel, 8.0)
+    # long enough that the player (a new Python process, ~1 s to start) is done while the run
+    # still goes: lockstep time is the chain's speed, 8 s were ~0.9 s of wall time at ~9000
+    # steps/s; a replay of the rig's frames ends the run at once anyway
+    rig = _lockstep(rig_config_dir, channel, 40.0)
     played: list[subprocess.CompletedProcess] = []
 
     def play() -> None:
