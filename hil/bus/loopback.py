@@ -780,10 +780,13 @@ class LoopbackBus(BusABC):
         if off:  # the next frame of a message that carried several
             return self._parse(off, self._rx_end)
         try:
-            n = self._read_frame()
-            if not n:
-                if timeout is not None and timeout <= 0:
+            if timeout is not None and timeout <= 0:
+                n = self._read_frame()
+                if not n:
                     return None, False
+            else:
+                # no epoll poll before a wait: the select returns at once if a frame is there
+                n = self._read_frame() if self._ready else 0
                 deadline = None if timeout is None else time.monotonic() + timeout
                 while not n:
                     remaining = None if deadline is None else deadline - time.monotonic()
