@@ -155,7 +155,8 @@ class ControllerRuntime:
         period_ns = round(period_s * 1e9)
         ratio = max(1, round(period_s / self.rig.config.plant.step_s))
         tel_writer = self.telemetry.writer if self.telemetry is not None else None
-        start_key = self._start_key
+        start_key, stop_key = self._start_key, self._stop_key
+        sensor_keys = frozenset(sensors.ids)
         last_seq = -1
         k_total = -1
         started = False
@@ -164,7 +165,7 @@ class ControllerRuntime:
         # memory, timers, GC of this process (its CPUs and policy are the rig's to set)
         self.realtime = apply_in_controller(self.rig.config.clock.realtime)
         while not self._stop:
-            msg = bus.recv(timeout=READY_INTERVAL_S if not started else HEARTBEAT_INTERVAL_S)
+            msg = bus.recv(HEARTBEAT_INTERVAL_S if started else READY_INTERVAL_S)
             now = time.monotonic()
             if now >= next_status:
                 if self.session_known:
@@ -183,12 +184,12 @@ class ControllerRuntime:
                 if not started and self.use_session and self._take_session(msg.data):
                     next_status = 0.0  # say READY with the new session at once
                 continue
-            if key == self._stop_key:  # the rig's end of the run (valid for this session only)
+            if key == stop_key:  # the rig's end of the run (valid for this session only)
                 self.stop_frame.accept(key, msg.data)
                 self.end_reason = int(self.stop_frame.values[0])
                 print(f"controller {self.law_name}: the rig ended the run (reason {self.end_reason})", flush=True)
                 break
-            if sensors.owns(key):
+            if key in sensor_keys:
                 seq = sensors.accept(key, msg.data)
             else:
                 seq = setpoints.accept(key, msg.data)
