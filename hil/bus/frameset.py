@@ -70,6 +70,10 @@ class FrameSet:
         self._messages = [c.new_message() for c in self.codecs]
         for m in self._messages:
             m.bitrate_switch = fd and bitrate_switch
+        # what send walks per frame; a set of one frame encodes the whole vector, no view of it
+        whole = len(self.codecs) == 1
+        self._sends = [(c, None if whole else slot, m) for c, slot, m in
+                       zip(self.codecs, self._slots, self._messages, strict=True)]
         self.tx_dropped = 0
         self.tx_error = ""
 
@@ -92,8 +96,9 @@ class FrameSet:
     # ------------------------------------------------------------------ sending side
     def send(self, bus: can.BusABC, seq: int, values: np.ndarray, timeout: float | None = None) -> None:
         """Encode ``values`` (aligned with ``names``) with counter ``seq`` and send every frame."""
-        for codec, slot, msg in zip(self.codecs, self._slots, self._messages, strict=True):
-            codec.encode(seq, values[slot])  # a view: the codec copies into its frame buffer
+        for codec, slot, msg in self._sends:
+            # a view: the codec copies into its frame buffer
+            codec.encode(seq, values if slot is None else values[slot])
             try:
                 bus.send(msg, timeout)
             except can.CanOperationError as exc:
