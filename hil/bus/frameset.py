@@ -56,6 +56,8 @@ class FrameSet:
             self.names.extend(sig)
             self.codecs.append(codec)
         self.values = np.zeros(len(self.names))
+        # each frame's slice of ``values``: accept decodes into it
+        self._views = [self.values[slot] for slot in self._slots]
         #: per signal of ``values``: can a NaN/±inf be sent in it (an IEEE float signal, ``nonfinite_ok``)
         self.carries_nonfinite = np.array(
             [nonfinite_ok and c.message.get_signal_by_name(n).is_float for c in self.codecs for n in c.signal_names],
@@ -68,6 +70,10 @@ class FrameSet:
         self._messages = [c.new_message() for c in self.codecs]
         for m in self._messages:
             m.bitrate_switch = fd and bitrate_switch
+        # what send walks per frame; a set of one frame encodes the whole vector, no view of it
+        whole = len(self.codecs) == 1
+        self._sends = [(c, None if whole else slot, m) for c, slot, m in
+                       zip(self.codecs, self._slots, self._messages, strict=True)]
         self.tx_dropped = 0
         self.tx_error = ""
 
@@ -90,8 +96,9 @@ class FrameSet:
     # ------------------------------------------------------------------ sending side
     def send(self, bus: can.BusABC, seq: int, values: np.ndarray, timeout: float | None = None) -> None:
         """Encode ``values`` (aligned with ``names``) with counter ``seq`` and send every frame."""
-        for codec, slot, msg in zip(self.codecs, self._slots, self._messages, strict=True):
-            codec.encode(seq, values[slot])  # a view: the codec copies into its frame buffer
+        for codec, slot, msg in self._sends:
+            # a view: the codec copies into its frame buffer
+            codec.encode(seq, values if slot is None else values[slot])
             try:
                 bus.send(msg, timeout)
             except can.CanOperationError as exc:
@@ -109,8 +116,7 @@ class FrameSet:
     def accept(self, key: int, data: bytes | bytearray) -> int:
         """Decode an E2E-checked frame into the flat vector; returns its seq (low 16 bits)."""
         i = self._index_of_id[key]
-        seq, vals = self.codecs[i].decode(data)
-        self.values[self._slots[i]] = vals
+        seq = self.codecs[i].decode(data, self._views[i])[0]
         self._seq[i] = seq
         return seq
 

@@ -169,11 +169,13 @@ class ControllerRuntime:
         y, ref = self._y, self._ref
         y_idx, ref_idx, cmd_idx = self._y_idx, self._ref_idx, self._cmd_idx
         cmd_values = commands.values
+        sensor_values, setpoint_values = sensors.values, setpoints.values
         period_s = self.rig.config.controller.period_s
         period_ns = round(period_s * 1e9)
         ratio = max(1, round(period_s / self.rig.config.plant.step_s))
         tel_writer = self.telemetry.writer if self.telemetry is not None else None
-        start_key = self._start_key
+        start_key, stop_key = self._start_key, self._stop_key
+        sensor_keys = frozenset(sensors.ids)
         last_seq = -1
         k_total = -1
         started = False
@@ -182,7 +184,7 @@ class ControllerRuntime:
         # memory, timers, GC of this process (its CPUs and policy are the rig's to set)
         self.realtime = apply_in_controller(self.rig.config.clock.realtime)
         while not self._stop:
-            msg = bus.recv(timeout=READY_INTERVAL_S if not started else HEARTBEAT_INTERVAL_S)
+            msg = bus.recv(HEARTBEAT_INTERVAL_S if started else READY_INTERVAL_S)
             now = time.monotonic()
             if now >= next_status:
                 if self.session_known:
@@ -201,20 +203,21 @@ class ControllerRuntime:
                 if not started and self.use_session and self._take_session(msg.data):
                     next_status = 0.0  # say READY with the new session at once
                 continue
-            if key == self._stop_key:  # the rig's end of the run (valid for this session only)
+            if key == stop_key:  # the rig's end of the run (valid for this session only)
                 self.stop_frame.accept(key, msg.data)
                 self.end_reason = int(self.stop_frame.values[0])
                 print(f"controller {self.law_name}: the rig ended the run (reason {self.end_reason})", flush=True)
                 break
-            if sensors.owns(key):
+            if key in sensor_keys:
                 seq = sensors.accept(key, msg.data)
             else:
                 seq = setpoints.accept(key, msg.data)
             if seq == last_seq or not (sensors.complete(seq) and setpoints.complete(seq)):
                 continue
             counter = checker.counter  # the full counter (32 bits with a MAC) of step seq
-            np.take(sensors.values, y_idx, out=y)
-            np.take(setpoints.values, ref_idx, out=ref)
+            # the ndarray methods: np.take is a Python wrapper around them
+            sensor_values.take(y_idx, out=y)
+            setpoint_values.take(ref_idx, out=ref)
             k_total = seq if k_total < 0 else k_total + ((seq - last_seq) & 0xFFFF)
             if not started:
                 law.reset(y, ref)
@@ -225,8 +228,11 @@ class ControllerRuntime:
             if self.updates == 0:  # the law's output contract, checked once
                 check_law_output(law, u, self.law_name)
             cmd_values[cmd_idx] = u
-            if not np.isfinite(cmd_values, out=self._finite).all():
-                self._nonfinite_command(cmd_values, k_total)
+            for v in cmd_values.tolist():
+                if v - v != 0.0:  # NaN or ±inf; a few floats compared cost less than np.isfinite().all()
+                    np.isfinite(cmd_values, out=self._finite)
+                    self._nonfinite_command(cmd_values, k_total)
+                    break
             commands.send(bus, counter, cmd_values, 0.0)  # never waits: a full queue drops, counted
             self.compute_ns[self.updates % MAX_TIMING_SAMPLES] = perf() - t0
             self.updates += 1
