@@ -610,11 +610,13 @@ def _check_one_law(rig: LoadedRig, p: Problems, roles: FrameRoles | None, spec, 
         return
     if roles is None:
         return
-    for attr, have, key in (("sensor_names", roles.sensors, "frames.sensors"),
-                            ("setpoint_names", roles.setpoints, "frames.setpoints")):
+    for attr, role, have, key in (("sensor_names", "sensors", roles.sensors, "frames.sensors"),
+                                  ("setpoint_names", "setpoints", roles.setpoints, "frames.setpoints")):
         for s in getattr(law, attr):
             if s not in have:
-                p.add(key, f"a signal {s!r} (law {cc.law!r} of {spec.key} reads it)" if several else
+                # a name a parameter gave (pid's positions) is that parameter's problem
+                p.add(_binding_key(law, cc, k, role, s) or key,
+                      f"a signal {s!r} (law {cc.law!r} of {spec.key} reads it)" if several else
                       f"a signal {s!r} (law {cc.law!r} reads it)", f"signals {have}")
     for s in commands:
         # an external controller commands what the frames carry; the law only names its part
@@ -623,6 +625,18 @@ def _check_one_law(rig: LoadedRig, p: Problems, roles: FrameRoles | None, spec, 
     for s in law.command_names:
         if s not in commands:
             p.add(frames_key, f"a signal {s!r} (law {cc.law!r} writes it)", f"signals {commands}")
+
+
+def _binding_key(law, cc, key: str, role: str, signal: str) -> str | None:
+    """``<key>.params.<name>`` when the law's parameter ``name`` binds ``role`` and gave it
+    ``signal`` (as itself or as ``<name>_ref``); else None."""
+    for param in getattr(law, "param_specs", ()):
+        if role not in param.binds:
+            continue
+        names = cc.params.get(param.name, param.default)
+        if isinstance(names, (list, tuple)) and any(signal in (n, f"{n}_ref") for n in names):
+            return f"{key}.params.{param.name}"
+    return None
 
 
 def _check_fmu(rig: LoadedRig, p: Problems) -> None:

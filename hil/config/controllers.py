@@ -80,6 +80,7 @@ def normalize(c: RigConfig, raw: dict, p: Problems, *, derived: bool) -> None:
     if has_single and has_several:
         p.add("controllers", "either [controller] (one controller) or [controllers.<name>] (several), not both",
               "both tables")
+        c.controllers = {}  # the rest is checked as the one [controller]: no problems that follow from this one
         return
     if has_single:
         for key in ("command_frames", "status_frame"):

@@ -345,7 +345,12 @@ def test_mutated_configs_pass_or_fail_with_one_line_per_problem_never_a_tracebac
                 failures.append(f"{case.id}: no run folder with a summary (exit {proc.returncode})\n{output[-3000:]}")
                 continue
             summary = json.loads((folders[0] / "summary.json").read_text())
-            if summary["exit_reason"] not in ("completed", "watchdog") or summary["timing"]["steps"] == 0:
+            # a valid config may still be unstable (a 9e18 rad step): then the FMU refuses the step,
+            # and the run says so naming the FMU, with a complete folder
+            diverged = summary["exit_reason"] in ("error", "plant_terminated") and \
+                summary["message"].startswith(("FmuCallError: ", "PlantTerminated: ")) and ".fmu" in summary["message"]
+            if not diverged and (summary["exit_reason"] not in ("completed", "watchdog")
+                                 or summary["timing"]["steps"] == 0):
                 failures.append(f"{case.id}: {summary['exit_reason']}: {summary['message']}\n{output[-3000:]}")
             tomllib.loads((folders[0] / "config.toml").read_text())  # what the controller read
     failures = [f for f in failures if f]
