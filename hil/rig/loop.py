@@ -22,8 +22,10 @@ trace writer thread). Around each plant call the loop marks the heartbeat word (
 five stores a step, ~0.4 µs) that the supervisor reads when the loop process hangs or dies.
 Frames are judged by ``hil.bus.e2e.E2EChecker`` (identity, CRC, MAC, counter window:
 docs/protocol.md); a frame with an ID the rig sends itself, from someone else, stops the rig
-(``BusConflictError``). ``y`` stays valid through ``_observe``: a plant's ``read`` buffer only
-changes at the next ``read`` (``hil.plant.base``).
+(``BusConflictError``). Each controller on the bus is a ``hil.rig.links.ControllerLink``: its
+command is taken when its own frames are complete, it has its own watchdog and READY state,
+and "the command of step k" is every controller's. ``y`` stays valid through ``_observe``: a
+plant's ``read`` buffer only changes at the next ``read`` (``hil.plant.base``).
 """
 
 from __future__ import annotations
