@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import numpy as np
+
 from hil.bus.frameset import FrameSet
 from hil.rig.watchdog import CommandWatchdog
 
@@ -18,11 +20,11 @@ from hil.rig.watchdog import CommandWatchdog
 class ControllerLink:
     """One controller as the loop sees it (attributes, not properties: read in the hot path)."""
 
-    __slots__ = ("name", "command_keys", "status_key", "first", "stop", "values", "state_slot", "protocol_slot",
-                 "state", "status_frames", "seq_latest", "done", "fresh", "watchdog")
+    __slots__ = ("name", "command_keys", "status_key", "first", "stop", "values", "received", "latest",
+                 "state_slot", "protocol_slot", "state", "status_frames", "seq_latest", "done", "fresh", "watchdog")
 
     def __init__(self, name: str, commands: FrameSet, command_keys: Sequence[int], status: FrameSet,
-                 status_key: int, watchdog: CommandWatchdog):
+                 status_key: int, watchdog: CommandWatchdog, latest: np.ndarray):
         self.name = name
         self.command_keys = tuple(command_keys)
         self.status_key = status_key
@@ -32,6 +34,10 @@ class ControllerLink:
         #: its frames are ``first`` to ``stop - 1`` of the command set; ``values`` its signals there
         self.first, self.stop = index[0], index[-1] + 1
         self.values = slice(commands.slot(self.first).start, commands.slot(self.stop - 1).stop)
+        #: its part of the command set's vector and of ``latest``, the loop's newest command: views
+        #: made once, so taking a command is one copy and no new object
+        self.received = commands.values[self.values]
+        self.latest = latest[self.values]
         at = status.slot(status.frame_index(status_key))
         names = status.names[at]
         # a status frame without a "state" signal still counts as a heartbeat (READY on arrival);
@@ -51,12 +57,13 @@ class ControllerLink:
 
 
 def make_links(groups: Sequence[tuple[str, Sequence[int], int]] | None, commands: FrameSet, status: FrameSet,
-               watchdog: CommandWatchdog) -> list[ControllerLink]:
+               watchdog: CommandWatchdog, latest: np.ndarray) -> list[ControllerLink]:
     """The links of ``groups`` (name, command frame IDs, status frame ID); None: one controller
     with every command frame and the status frame. One link shares ``watchdog``; several get
-    one each, with its timeout (the loop's ``watchdog`` then latches the first trip)."""
+    one each, with its timeout (the loop's ``watchdog`` then latches the first trip). ``latest``:
+    the loop's newest command, aligned with ``commands``."""
     if not groups:
-        return [ControllerLink("controller", commands, commands.ids, status, status.ids[0], watchdog)]
+        return [ControllerLink("controller", commands, commands.ids, status, status.ids[0], watchdog, latest)]
     return [ControllerLink(name, commands, keys, status, status_key,
-                           CommandWatchdog(watchdog.timeout_steps, watchdog.timeout_wall_ns))
+                           CommandWatchdog(watchdog.timeout_steps, watchdog.timeout_wall_ns), latest)
             for name, keys, status_key in groups]

@@ -235,13 +235,12 @@ class RigLoop:
         self.checker = E2EChecker([*commands.specs(), *status.specs()], self.profile, own_keys=self._own_frames)
         self._start_values = np.array([float(self.profile.session)]) if self.start is not None else None
         #: the controllers on the bus (hil.rig.links): one, or one per [controllers.<name>]
-        self.links = make_links(frames.controllers, commands, status, self.watchdog)
+        self.cmd_latest = np.zeros(len(commands.names))  # newest complete, valid command set
+        self.links = make_links(frames.controllers, commands, status, self.watchdog, self.cmd_latest)
         self._several = len(self.links) > 1
         self._command_link = {key: link for link in self.links for key in link.command_keys}
         self._status_link = {link.status_key: link for link in self.links}
         self._links_done = 0
-        #: valid status frames of the controllers (of this rig's protocol version)
-        self.status_frames = 0
         #: controller frames with the counter of the one taken but other values (two writers)
         self.conflicting_frames = 0
         #: refused controller frames, named while the rig waits for READY
@@ -275,7 +274,6 @@ class RigLoop:
         self.u = self._safe.copy()
         #: the plant outputs of the current step (the plant's own read buffer)
         self.y = np.zeros(len(out_names))
-        self.cmd_latest = np.zeros(len(commands.names))  # newest complete, valid command set
         self.cmd_applied = np.zeros(len(commands.names))
         self._cmd_seq_latest = -1
         self._have_command = False
@@ -349,8 +347,7 @@ class RigLoop:
                     self._t_cmd_rx_ns = time.perf_counter_ns()
                 elif seq != self._pending_seq:
                     self.counters.commands_late += 1  # completed after its own tick
-                at = link.values
-                self.cmd_latest[at] = commands.values[at]
+                link.latest[:] = link.received
                 link.seq_latest = seq
                 link.fresh = True
                 self._cmd_seq_latest = seq
@@ -369,7 +366,6 @@ class RigLoop:
                 self.rejections.protocol_refused += 1  # another protocol: not a heartbeat, never READY
                 self.rejections.protocol_got = int(values[link.protocol_slot])
                 return
-            self.status_frames += 1
             link.status_frames += 1
             link.state = STATE_READY if link.state_slot is None else values[link.state_slot]
 
