@@ -88,11 +88,33 @@ def test_a_paused_controller_trips_its_own_watchdog(rig_config_dir, tmp_path):
 
 
 def test_a_killed_controller_of_several_is_named(rig_config_dir, tmp_path):
-    """Lockstep, joint 1's process killed at 0.3 s: the run ends controller_failed naming it."""
+    """Lockstep, joint 2's process (not the first, which a fault without ``controller`` takes)
+    killed at 0.3 s: the run ends controller_failed naming it."""
     _, result = _run(rig_config_dir, tmp_path, "arm2_pid_per_joint.toml", "scenario.duration_s=2.0",
-                     "faults=[{name='kill1', kind='controller.kill', controller='joint1', start_s=0.3}]")
+                     "faults=[{name='kill2', kind='controller.kill', controller='joint2', start_s=0.3}]")
     assert result.exit_reason == "controller_failed"
-    assert "controller 'joint1'" in result.summary["message"] and "SIGKILL" in result.summary["message"]
+    message = result.summary["message"]
+    assert "controller 'joint2'" in message and "SIGKILL" in message and "joint1" not in message, message
+
+
+def test_several_controllers_on_a_dbc_of_ones_own(rig_config_dir, tmp_path):
+    """With a DBC file (not the derived layout) each table names its frames; the run closes the
+    loop with both, and two tables naming one frame are refused before anything runs."""
+    derived = load_rig(rig_config_dir / "arm2_pid_per_joint.toml")
+    dbc = tmp_path / "own.dbc"
+    dbc.write_text(derived.layout_dbc)
+    own = [f"bus.dbc='{dbc}'", "controllers.joint1.command_frames=['JOINT1_COMMAND']",
+           "controllers.joint1.status_frame='JOINT1_STATUS'", "controllers.joint2.status_frame='JOINT2_STATUS'"]
+    rig, result = _run(rig_config_dir, tmp_path, "arm2_pid_per_joint.toml", "scenario.duration_s=0.5", *own,
+                       "controllers.joint2.command_frames=['JOINT2_COMMAND']")
+    assert rig.dbc_path == dbc and result.exit_reason == "completed", result.summary.get("message")
+    steps = result.summary["timing"]["controller_steps"]
+    assert [c["stats"]["updates"] for c in result.summary["controllers"]] == [steps, steps]
+    assert result.summary["bus"]["commands_missing"] == 0
+    with pytest.raises(ConfigError, match="controllers.joint2.command_frames: expected frames no other controller "
+                                          "sends \\(two writers on one ID\\): JOINT1_COMMAND is controllers.joint1's"):
+        load_rig(rig_config_dir / "arm2_pid_per_joint.toml",
+                 [*own, "controllers.joint2.command_frames=['JOINT1_COMMAND']"])
 
 
 def test_a_controller_that_never_gets_ready_is_named_among_several(rig_config_dir, tmp_path):
