@@ -4,6 +4,11 @@
 one CPU (as ``clock.realtime`` places rig and controller, "pair"), on two CPUs ("apart"),
 and where the scheduler puts them ("inherit"). Prints median and p99 in µs and the ratios.
 
+Two ways through hil_loopback: "can" sends a ``can.Message`` with ``bus.send`` (any
+python-can program), "datagram" writes the frame's data in place into a
+``LoopbackBus.datagram`` and sends that (what the rig and the controller runtime do); both
+receive with ``bus.recv`` and put the same bytes on the wire.
+
     .venv/bin/python benchmarks/bench_bus_roundtrip.py [--n 5000]
 
 Figures only: nothing here asserts a speed (timer and scheduler latency vary under load).
@@ -28,13 +33,22 @@ STOP_ID = 0x7FF
 DATAGRAM = 72
 
 
-def echo_loopback(channel: str, runtime_dir: str) -> None:
+def echo_loopback(channel: str, runtime_dir: str, datagram: bool = False) -> None:
     import can
 
     with can.Bus(interface="hil_loopback", channel=channel, runtime_dir=runtime_dir) as bus:
         # joined once the constructor returned (its socket file shows up a little earlier)
         print("ready", flush=True)
         pong = can.Message(arbitration_id=PONG_ID, is_fd=True, bitrate_switch=True, data=bytes(64))
+        if datagram:
+            out = bus.datagram([pong])
+            data = out.data[0]
+            while True:
+                msg = bus.recv()
+                if msg.arbitration_id == STOP_ID:
+                    return
+                data[:] = msg.data
+                out.send()
         while True:
             msg = bus.recv()
             if msg.arbitration_id == STOP_ID:
@@ -76,13 +90,14 @@ def _pinned(cpus: set[int] | None):  # type: ignore[no-untyped-def]
     return lambda: os.sched_setaffinity(0, cpus)
 
 
-def bench_loopback(n: int, warmup: int, tmp: Path, echo_cpus: set[int] | None = None) -> list[float]:
+def bench_loopback(n: int, warmup: int, tmp: Path, echo_cpus: set[int] | None = None,
+                   datagram: bool = False) -> list[float]:
     import can
 
     channel = "bench"
     echo = subprocess.Popen(
-        [sys.executable, __file__, "--echo-loopback", channel, str(tmp)], stdout=subprocess.PIPE, text=True,
-        preexec_fn=_pinned(echo_cpus),
+        [sys.executable, __file__, "--echo-datagram" if datagram else "--echo-loopback", channel, str(tmp)],
+        stdout=subprocess.PIPE, text=True, preexec_fn=_pinned(echo_cpus),
     )
     try:
         assert echo.stdout is not None
@@ -91,11 +106,19 @@ def bench_loopback(n: int, warmup: int, tmp: Path, echo_cpus: set[int] | None = 
         # joining after the echo: this bus lists it, and the echo's next send re-lists for us
         with can.Bus(interface="hil_loopback", channel=channel, runtime_dir=tmp) as bus:
             ping = can.Message(arbitration_id=PING_ID, is_fd=True, bitrate_switch=True, data=bytearray(64))
+            if datagram:
+                frame = bus.datagram([ping])
+                data, send = frame.data[0], frame.send
+            else:
+                data = ping.data
+
+                def send() -> None:
+                    bus.send(ping)
             out = []
             for k in range(n + warmup):
-                ping.data[0] = k & 0xFF
+                data[0] = k & 0xFF
                 t0 = time.perf_counter_ns()
-                bus.send(ping)
+                send()
                 reply = bus.recv(2.0)
                 t1 = time.perf_counter_ns()
                 if reply is None or reply.data[0] != k & 0xFF:
@@ -151,8 +174,8 @@ def _p99(xs: list[float]) -> float:
 
 
 def main() -> None:
-    if len(sys.argv) > 1 and sys.argv[1] == "--echo-loopback":
-        echo_loopback(sys.argv[2], sys.argv[3])
+    if len(sys.argv) > 1 and sys.argv[1] in ("--echo-loopback", "--echo-datagram"):
+        echo_loopback(sys.argv[2], sys.argv[3], datagram=sys.argv[1] == "--echo-datagram")
         return
     if len(sys.argv) > 1 and sys.argv[1] == "--echo-raw":
         echo_raw(sys.argv[2], sys.argv[3])
@@ -174,11 +197,14 @@ def main() -> None:
             os.sched_setaffinity(0, mine if mine is not None else set(inherited))
             raw = bench_raw(args.n, args.warmup, tmp, echo)
             loop = bench_loopback(args.n, args.warmup, tmp, echo)
-            med_raw, med_loop = statistics.median(raw), statistics.median(loop)
+            fast = bench_loopback(args.n, args.warmup, tmp, echo, datagram=True)
+            med_raw = statistics.median(raw)
             print(f"{name}:")
-            print(f"  raw Unix datagram   median {med_raw:8.1f} us   p99 {_p99(raw):8.1f} us")
-            print(f"  hil_loopback (can)  median {med_loop:8.1f} us   p99 {_p99(loop):8.1f} us")
-            print(f"  ratio loopback/raw  median {med_loop / med_raw:8.2f}      p99 {_p99(loop) / _p99(raw):8.2f}")
+            print(f"  raw Unix datagram        median {med_raw:8.1f} us   p99 {_p99(raw):8.1f} us")
+            for label, xs in (("hil_loopback (can)", loop), ("hil_loopback (datagram)", fast)):
+                med = statistics.median(xs)
+                print(f"  {label:23s}  median {med:8.1f} us   p99 {_p99(xs):8.1f} us   "
+                      f"ratio to raw: median {med / med_raw:5.2f}, p99 {_p99(xs) / _p99(raw):5.2f}")
     finally:
         os.sched_setaffinity(0, set(inherited))
         shutil.rmtree(tmp, ignore_errors=True)

@@ -190,6 +190,20 @@ class FrameCodec:
         # narrows one (within the float type's), else the float type's
         self._checks = self._raw_bounds if self._ranged else [(-self._limit, self._limit)] * n
 
+    def place(self, buffer: memoryview) -> None:
+        """Encode into ``buffer`` from now on (``wire_length`` writable bytes: a frame's slice
+        of a ``hil.bus.loopback.Datagram``), so that a sender need not copy the frame again;
+        what the frame holds now is carried over."""
+        if len(buffer) != self.wire_length or buffer.readonly:
+            raise CodecError(f"{self._where}: a buffer of {len(buffer)} bytes for a frame of {self.wire_length}")
+        buffer[:] = self._buf
+        self._buf = buffer
+        self._buf_seq = buffer[:2]
+        self._buf_rest = buffer[HEADER_BYTES:]
+        if self._mac_key is not None:
+            self._buf_payload = buffer[HEADER_BYTES:self.length]
+            self._buf_mac = buffer[self.length + 2:self.length + 2 + MAC_BYTES]
+
     @classmethod
     def from_dbc(cls, path: str | os.PathLike[str], message_name: str) -> FrameCodec:
         """Codec for ``message_name`` of the DBC file at ``path``."""

@@ -76,6 +76,8 @@ class FrameSet:
                        zip(self.codecs, self._slots, self._messages, strict=True)]
         self.tx_dropped = 0
         self.tx_error = ""
+        # bound to a datagram of its own frames only (bind): send() hands it to the bus in one call
+        self._datagram = None
 
     def index(self, names: Sequence[str]) -> np.ndarray:
         """Positions of ``names`` in the flat vector (raises KeyError naming a missing one)."""
@@ -94,8 +96,42 @@ class FrameSet:
             c.set_session(session)
 
     # ------------------------------------------------------------------ sending side
+    def messages(self) -> list[can.Message]:
+        """The frames as ``can.Message`` (ID, flags, length; the data is the codec's frame)."""
+        return list(self._messages)
+
+    def bind(self, datagram, first: int = 0) -> None:
+        """Encode each frame into its slice of ``datagram`` (a ``hil.bus.loopback.Datagram``,
+        frames ``first`` to ``first + len(ids) - 1`` of it). A datagram of this set's frames
+        alone is then what :meth:`send` hands to its bus, one call a step; a set that shares
+        one (the rig's sensor and setpoint frames) is encoded (:meth:`encode`) and the
+        datagram sent by its owner."""
+        for j, (codec, msg) in enumerate(zip(self.codecs, self._messages, strict=True)):
+            view = datagram.data[first + j]
+            codec.place(view)
+            msg.data = view  # a frame sent on its own (frame by frame) still carries the same bytes
+        self._datagram = datagram if first == 0 and datagram.frames == len(self.codecs) else None
+
+    def encode(self, seq: int, values: np.ndarray) -> None:
+        """Encode ``values`` with counter ``seq`` into the frames, without sending them."""
+        for codec, slot, _msg in self._sends:
+            codec.encode(seq, values if slot is None else values[slot])
+
     def send(self, bus: can.BusABC, seq: int, values: np.ndarray, timeout: float | None = None) -> None:
         """Encode ``values`` (aligned with ``names``) with counter ``seq`` and send every frame."""
+        datagram = self._datagram
+        if datagram is not None and bus is datagram.bus:
+            for codec, slot, _msg in self._sends:
+                codec.encode(seq, values if slot is None else values[slot])
+            try:
+                datagram.send(timeout)
+            except can.CanOperationError as exc:
+                if timeout is None:
+                    raise
+                self.tx_dropped += len(self._sends)
+                if not self.tx_error:
+                    self.tx_error = f"frames {', '.join(c.name for c in self.codecs)}: {exc}"
+            return
         for codec, slot, msg in self._sends:
             # a view: the codec copies into its frame buffer
             codec.encode(seq, values if slot is None else values[slot])

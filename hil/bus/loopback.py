@@ -93,7 +93,7 @@ from can.bus import BusABC, CanProtocol
 from hil.bus.load import FD_LENGTHS
 from hil.errors import BusError
 
-__all__ = ["LoopbackBus", "LoopbackError", "default_runtime_dir", "sweep_stale_channels"]
+__all__ = ["Datagram", "LoopbackBus", "LoopbackError", "default_runtime_dir", "sweep_stale_channels"]
 
 _HEADER = struct.Struct("<IBBBx")
 _HEADER_SIZE = _HEADER.size
@@ -565,6 +565,16 @@ class LoopbackBus(BusABC):
             self._holding = False
             return self._release_locked(timeout)
 
+    def datagram(self, frames: list[can.Message]) -> Datagram | None:
+        """A fixed set of frames sent together as one message (as :meth:`hold` and
+        :meth:`release` would send them), each frame's data a slice of the message itself: a
+        sender that writes its data in place sends a step with one call and no per-frame work.
+        ``frames`` give ID, flags and length (their data is ignored). None where the bus cannot
+        (``receive_own_messages``, more than 16 frames): send frame by frame then."""
+        if self._own_tx is not None or not 0 < len(frames) <= _BATCH_FRAMES:
+            return None
+        return Datagram(self, frames)
+
     def _release_locked(self, timeout: float | None) -> int:
         n = self._batch_frames
         if n:
@@ -901,3 +911,56 @@ class LoopbackBus(BusABC):
         except OSError:
             return []
         return [{"interface": "hil_loopback", "channel": c} for c in channels]
+
+
+class Datagram:
+    """Frames a :class:`LoopbackBus` sends together, laid out once (:meth:`LoopbackBus.datagram`).
+
+    The bytes are those :meth:`LoopbackBus.hold` / :meth:`~LoopbackBus.release` put on the
+    wire for the same frames: a receiver, python-can tools included, sees the same frames.
+    ``data[j]`` is frame ``j``'s data, a writable view of the message: fill it, then
+    :meth:`send`. A CAN FD frame whose length is not a valid FD length is refused here, once,
+    instead of being padded at every send.
+    """
+
+    def __init__(self, bus: LoopbackBus, frames: list[can.Message]):
+        self.bus = bus
+        layout = []
+        size = 0
+        for msg in frames:
+            n = len(msg.data) if msg.data is not None else 0
+            if msg.is_fd:
+                if not bus._fd:
+                    raise LoopbackError(
+                        f"{bus.channel_info}: CAN FD frame 0x{msg.arbitration_id:X} on a bus opened with fd=False")
+                if n > _MAX_DATA or _FD_PADDED[n] != n:
+                    raise LoopbackError(f"{bus.channel_info}: frame 0x{msg.arbitration_id:X}: {n} data bytes "
+                                        "is not a CAN FD length")
+                dlc = n
+            else:
+                if n > 8:
+                    raise LoopbackError(f"{bus.channel_info}: classical frame 0x{msg.arbitration_id:X} has {n} "
+                                        "data bytes, at most 8")
+                dlc = n
+            flags = ((_F_EXTENDED if msg.is_extended_id else 0) | (_F_FD if msg.is_fd else 0)
+                     | (_F_BRS if msg.bitrate_switch else 0) | (_F_ESI if msg.error_state_indicator else 0))
+            layout.append((msg.arbitration_id, flags, dlc, n, size))
+            size += _HEADER_SIZE + n
+        self.buffer = bytearray(size)
+        view = memoryview(self.buffer)
+        self.data: list[memoryview] = []
+        for frame_id, flags, dlc, n, at in layout:
+            _HEADER.pack_into(self.buffer, at, frame_id, flags, dlc, n)
+            self.data.append(view[at + _HEADER_SIZE:at + _HEADER_SIZE + n])
+        self._view = view
+        self._first_id = layout[0][0]
+        self.frames = len(layout)
+
+    def send(self, timeout: float | None = None) -> None:
+        """Deliver the frames as they are now (``timeout`` as for :meth:`LoopbackBus.send`: a
+        full receiver loses all of them, counted per frame, and ``LoopbackError`` is raised)."""
+        bus = self.bus
+        if bus._is_shutdown:
+            raise LoopbackError(f"{bus.channel_info}: send on a bus that is shut down")
+        with bus._tx_lock:
+            bus._deliver(self._view, -1, timeout, self._first_id, self.frames)

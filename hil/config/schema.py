@@ -171,6 +171,10 @@ class ClockConfig:
     command_timeout_s: float = 2.0
     #: realtime: fraction of the plant step the loop waits for the command of the current tick
     command_window: float = 0.8
+    #: realtime: where that window starts. "start": when the step really started, so a step that
+    #: starts late (counted in lateness and overruns) still gives the controller its whole window;
+    #: "deadline": at the step's deadline, so a late start leaves the controller that much less
+    command_window_from: Literal["start", "deadline"] = "start"
     #: realtime: what to do when a step starts later than one plant step after its deadline
     overrun: Literal["continue", "skip", "stop"] = "continue"
     overrun_limit: int = 100

@@ -110,6 +110,10 @@ class ControllerRuntime:
         self.parent_pid = parent_pid
         self.bus = open_bus(c.bus.interface, c.bus.channel, bitrate=c.bus.bitrate,
                             data_bitrate=c.bus.data_bitrate, fd=fd, **c.bus.options)
+        # hil_loopback: the command frames laid out once as one message, encoded in place
+        datagram = self.bus.datagram(self.commands.messages()) if hasattr(self.bus, "datagram") else None
+        if datagram is not None:
+            self.commands.bind(datagram)
         self.telemetry = self._start_telemetry()
         self.realtime: dict = {}
 

@@ -119,6 +119,8 @@ class LoopTiming:
     paced: bool = False
     #: realtime: how long after a controller step's deadline the loop waits for its command
     command_window_ns: int = 0
+    #: realtime: the window counts from the step's real start (True) or from its deadline
+    command_window_from_start: bool = True
     #: lockstep: how long the loop waits for one step's command before the watchdog trips
     command_timeout_ns: int = 2_000_000_000
     overrun_policy: str = "continue"
@@ -214,6 +216,8 @@ class RigLoop:
         self.ratio = timing.ratio
         self.n_steps = timing.n_steps
         self.command_window_ns = timing.command_window_ns
+        self._window_from_start = timing.command_window_from_start
+        self._lateness_ns = 0  # of the step under way
         self.command_timeout_ns = timing.command_timeout_ns
         self.overrun_policy = timing.overrun_policy
         self.overrun_limit = timing.overrun_limit
@@ -257,6 +261,15 @@ class RigLoop:
         self._hold = getattr(self.bus, "hold", None)
         self._release = getattr(self.bus, "release", None)
         self._held_dropped = 0
+        # hil_loopback without send stages: the step's sensor and setpoint frames are laid out
+        # once as one message and encoded in place, so sending a step is one call (same bytes)
+        self._datagram = None
+        if self.stages.send is None and hasattr(self.bus, "datagram"):
+            datagram = self.bus.datagram([*sensors.messages(), *setpoints.messages()])
+            if datagram is not None:
+                sensors.bind(datagram, 0)
+                setpoints.bind(datagram, len(sensors.ids))
+                self._datagram = datagram
         if self.stages.receive is not None:
             self.stages.receive.connect(self._handle)
             self._rx = self.stages.receive.receive
@@ -562,7 +575,7 @@ class RigLoop:
         if not self.paced:
             self._t_wake_ns = time.perf_counter_ns()
             return 0
-        lateness = self.pacer.wait(i + self._skip_offset)
+        self._lateness_ns = lateness = self.pacer.wait(i + self._skip_offset)
         self._t_wake_ns = time.perf_counter_ns()
         dt_wall_ns = self.pacer.dt_wall_ns
         if lateness > dt_wall_ns:
@@ -623,21 +636,34 @@ class RigLoop:
         perf = time.perf_counter_ns
         self._t_sent_ns = t_sent = perf()
         # never waits for the bus: a frame a full queue refuses is dropped and counted
-        tx = self._tx
-        held = self._hold is not None and self._hold()
-        self.sensors.send(tx, k_ctrl, meas, 0.0)
-        self.setpoints.send(tx, k_ctrl, sp, 0.0)
-        if held:
+        datagram = self._datagram
+        if datagram is not None:
+            self.sensors.encode(k_ctrl, meas)
+            self.setpoints.encode(k_ctrl, sp)
             try:
-                self._release(0.0)
+                datagram.send(0.0)
             except can.CanOperationError:
                 self._held_dropped += self._frames_out
+        else:
+            tx = self._tx
+            held = self._hold is not None and self._hold()
+            self.sensors.send(tx, k_ctrl, meas, 0.0)
+            self.setpoints.send(tx, k_ctrl, sp, 0.0)
+            if held:
+                try:
+                    self._release(0.0)
+                except can.CanOperationError:
+                    self._held_dropped += self._frames_out
         c.frames_tx += self._frames_out
         watchdog = self.watchdog
         if self.ecu_mode:
             return self._take_newest(k_ctrl)
         if self.paced:
             deadline = self.pacer.deadline_ns(i + self._skip_offset) + self.command_window_ns
+            if self._window_from_start:
+                # a late start is the rig's lateness (counted), not the controller's: its whole
+                # window still counts, from when the step really began
+                deadline += self._lateness_ns
         elif watchdog.tripped_at_step is not None:
             deadline = t_sent  # latched: do not wait on a silent controller again
         else:

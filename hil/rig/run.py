@@ -311,6 +311,7 @@ def run_rig(rig: LoadedRig, *, out_dir: str | None = None, viewer: str | None = 
         timing = LoopTiming(
             step_ns=step_ns, ratio=ratio, n_steps=n_steps, paced=rig.clock.paced,
             command_window_ns=round(c.clock.command_window * step_ns / rig.clock.speed),
+            command_window_from_start=c.clock.command_window_from == "start",
             command_timeout_ns=round(c.clock.command_timeout_s * 1e9),
             overrun_policy=c.clock.overrun, overrun_limit=c.clock.overrun_limit, counter=c.controller.counter)
         loop = RigLoop(

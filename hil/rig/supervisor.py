@@ -55,6 +55,9 @@ class ControllerProcess:
         full_env = dict(os.environ)
         full_env.update(env or {})
         full_env.setdefault("PYTHONUNBUFFERED", "1")
+        # OpenBLAS's worker threads spin after each call: on a bench PC they take the CPU the rig
+        # loop or another controller needs. A law's small matrices gain nothing from them.
+        full_env.setdefault("OPENBLAS_NUM_THREADS", "1")
         self.proc = subprocess.Popen(
             argv, stdout=self._log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
             env=full_env, start_new_session=True,

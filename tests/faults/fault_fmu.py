@@ -4,8 +4,9 @@
 uses (inputs ``tau1``, ``tau2``; outputs ``theta1``, ``theta2``, ``omega1``, ``omega2``: two
 damped joints), so that config runs it with ``plant.fmu`` pointed at it. Two fixed Integer
 parameters choose the failure: ``fault`` (0 none, 1 segfault, 2 abort, 3 hang, 4 hang in
-fmi2GetReal) happens in ``fmi2DoStep`` (or ``fmi2GetReal``) after ``fault_step`` completed
-steps. A hang blocks in ``sleep`` (it never spins). Before failing it says so on stderr.
+fmi2GetReal, 5 one stall of 30 ms) happens in ``fmi2DoStep`` (or ``fmi2GetReal``) after
+``fault_step`` completed steps. A hang blocks in ``sleep`` (it never spins); a stall sleeps once
+and the plant goes on. Before failing it says so on stderr.
 """
 
 from __future__ import annotations
@@ -99,6 +100,7 @@ EXPORT fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[],
 EXPORT fmi2Status fmi2DoStep(fmi2Component c, double t, double h, int no_set_prior) {
     Plant *p = c;
     if (p->fault >= 1 && p->fault <= 3 && p->steps == p->fault_step) fail(p, "fmi2DoStep");
+    if (p->fault == 5 && p->steps == p->fault_step) usleep(30000);  /* the host stalls the rig once */
     for (int j = 0; j < 2; j++) {  /* J = 0.05 kg m2, viscous 0.5 N m s, semi-implicit Euler */
         p->omega[j] += h * (p->tau[j] - 0.5 * p->omega[j]) / 0.05;
         p->theta[j] += h * p->omega[j];
@@ -162,7 +164,7 @@ MODEL_DESCRIPTION = """<?xml version="1.0" encoding="UTF-8"?>
 </fmiModelDescription>
 """  # noqa: E501 - one variable a line reads best
 
-FAULTS = {"none": 0, "segfault": 1, "abort": 2, "hang": 3, "hang_get_real": 4}
+FAULTS = {"none": 0, "segfault": 1, "abort": 2, "hang": 3, "hang_get_real": 4, "stall": 5}
 
 
 def build_fault_fmu(out_dir: Path) -> Path:
