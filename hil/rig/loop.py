@@ -318,6 +318,7 @@ class RigLoop:
         self._waited_ns = 0
         self._frames_out = len(sensors.ids) + len(setpoints.ids)  # per controller step
         self._lockstep_answers = False
+        self._row_layout()
 
     # ----------------------------------------------------------------- layout
     def trace_columns(self) -> list[str]:
@@ -335,6 +336,13 @@ class RigLoop:
         if self.faults is not None:
             cols += [f"fault.{name}" for name in self.faults.names]
         return cols
+
+    def _row_layout(self) -> None:
+        """Where the vectors end in a trace row, and where the sensor values are."""
+        n_y, n_meas = len(self.output_names), len(self.meas)
+        self._row_meas = slice(3 + n_y, 3 + n_y + n_meas)
+        self._row_vectors_end = 3 + n_y + n_meas + sum(
+            len(v) for v in (self.ref_now, self.reference_plan.values, self.cmd_latest, self.u, self.err))
 
     # ----------------------------------------------------------------- bus side
     def _handle(self, msg: can.Message) -> None:
@@ -619,7 +627,7 @@ class RigLoop:
         c = self.counters
         c.controller_steps += 1
         meas = self.meas
-        np.take(y, self._sensor_from_y, out=meas)
+        y.take(self._sensor_from_y, out=meas)  # the ndarray method: np.take wraps it in Python
         for stage in self.stages.sensor:
             stage.apply(i, meas)
         sp = self.reference_plan.evaluate(i * self.step_s)
@@ -830,28 +838,12 @@ class RigLoop:
         row[0] = i
         row[1] = i * self.step_s
         row[2] = k_ctrl
-        n = len(y)
-        row[3:3 + n] = y
-        o = 3 + n
-        n = len(self.meas)
-        row[o:o + n] = self.meas if k_ctrl >= 0 else np.nan
-        o += n
-        n = len(self.ref_now)
-        row[o:o + n] = self.ref_now
-        o += n
-        sp = self.reference_plan.values
-        n = len(sp)
-        row[o:o + n] = sp
-        o += n
-        n = len(self.cmd_latest)
-        row[o:o + n] = self.cmd_latest
-        o += n
-        n = len(self.u)
-        row[o:o + n] = self.u
-        o += n
-        n = len(self.err)
-        row[o:o + n] = self.err
-        o += n
+        # the vectors of the row, in column order, with one C call (seven slice copies cost ~3x)
+        o = self._row_vectors_end
+        np.concatenate((y, self.meas, self.ref_now, self.reference_plan.values, self.cmd_latest, self.u, self.err),
+                       out=row[3:o])
+        if k_ctrl < 0:  # no controller step: no sensor frames went out
+            row[self._row_meas] = np.nan
         row[o] = 1.0 if self._fresh else 0.0
         row[o + 1] = self._cmd_seq_latest
         row[o + 2] = lateness * 1e-3
