@@ -754,7 +754,7 @@ class LoopbackBus(BusABC):
                 if fd == self._listener_fd:
                     self._accept_all()
                 elif fd == self._pending_fd:
-                    continue  # frames of a message already read: _recv_internal takes them
+                    continue  # frames of a message already read: _next_frame takes them
                 else:
                     conn = self._conns.get(fd)
                     if conn is not None:
@@ -766,19 +766,26 @@ class LoopbackBus(BusABC):
         and the controller's): a frame is returned as ``_recv_internal`` made it."""
         if self._filters is not None:
             return super().recv(timeout)
-        recv = self._recv_internal
+        off = self._rx_next
+        if off:  # the next frame of a message already read: no wait, no system call
+            msg = self._frame_at(off, self._rx_end)
+            if msg is not None:
+                if _BUS_LOG.isEnabledFor(self.RECV_LOGGING_LEVEL):
+                    _BUS_LOG.log(self.RECV_LOGGING_LEVEL, "Received: %s", msg)
+                return msg
+        recv = self._next_frame
         if timeout is not None and timeout > 0:
             deadline = time.monotonic() + timeout
-            msg = recv(timeout)[0]
+            msg = recv(timeout)
             while msg is None:  # the timeout, or a frame not returned (malformed, an ignored error frame)
                 remaining = deadline - time.monotonic()
                 if remaining <= 0:
                     return None
-                msg = recv(remaining)[0]
+                msg = recv(remaining)
         else:
-            msg = recv(timeout)[0]
+            msg = recv(timeout)
             while msg is None and timeout is None:
-                msg = recv(None)[0]
+                msg = recv(None)
             if msg is None:
                 return None
         if _BUS_LOG.isEnabledFor(self.RECV_LOGGING_LEVEL):
@@ -786,14 +793,18 @@ class LoopbackBus(BusABC):
         return msg
 
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        return self._next_frame(timeout), False
+
+    def _next_frame(self, timeout: float | None) -> can.Message | None:
+        """The next frame, waiting up to ``timeout``; None if there is none (or it was not one)."""
         off = self._rx_next
         if off:  # the next frame of a message that carried several
-            return self._parse(off, self._rx_end)
+            return self._frame_at(off, self._rx_end)
         try:
             if timeout is not None and timeout <= 0:
                 n = self._read_frame()
                 if not n:
-                    return None, False
+                    return None
             else:
                 # no epoll poll before a wait: the select returns at once if a frame is there
                 n = self._read_frame() if self._ready else 0
@@ -801,31 +812,31 @@ class LoopbackBus(BusABC):
                 while not n:
                     remaining = None if deadline is None else deadline - time.monotonic()
                     if remaining is not None and remaining <= 0:
-                        return None, False
+                        return None
                     # select, not epoll.poll: epoll's timeout is whole milliseconds
                     readable = select.select(self._rx_select, (), (), remaining)[0]
                     if not readable:
-                        return None, False
+                        return None
                     n = self._read_frame(readable)
         except (OSError, ValueError) as exc:
             raise LoopbackError(f"{self.channel_info}: receive failed: {exc}") from exc
-        return self._parse(0, n)
+        return self._frame_at(0, n)
 
-    def _parse(self, off: int, n: int) -> tuple[can.Message | None, bool]:
+    def _frame_at(self, off: int, n: int) -> can.Message | None:
         """The frame at ``off`` of the message of ``n`` bytes in the receive buffer."""
         timestamp = time.time()
         buf = self._rx_buf
         if n - off < _HEADER_SIZE:
             self._rest_done()
             self.rx_malformed += 1
-            return None, False
+            return None
         frame_id, flags, dlc, length = _HEADER.unpack_from(buf, off)
         start = off + _HEADER_SIZE
         end = start + length
         if end > n or length > _MAX_DATA:
             self._rest_done()
             self.rx_malformed += 1
-            return None, False
+            return None
         if end < n:  # more frames follow in this message
             self._rx_next, self._rx_end = end, n
             if self._fileno_taken and not self._pending_set:
@@ -834,11 +845,11 @@ class LoopbackBus(BusABC):
         elif off:
             self._rest_done()
         if flags & _F_ERROR:
-            if frame_id == _CAN_ERR_CRTL and length == _ERROR_DLC and buf[_HEADER_SIZE + 1] & _CAN_ERR_CRTL_RX_OVERFLOW:
+            if frame_id == _CAN_ERR_CRTL and length == _ERROR_DLC and buf[start + 1] & _CAN_ERR_CRTL_RX_OVERFLOW:
                 self.rx_overflows += 1
-                self.rx_frames_lost += struct.unpack_from("<I", buf, _HEADER_SIZE + 4)[0]
+                self.rx_frames_lost += struct.unpack_from("<I", buf, start + 4)[0]
             if self._ignore_error_frames:
-                return None, False
+                return None
         # the fields can.Message.__init__ sets (check=False), set directly: a quarter of its cost
         msg = _new_message(_Message)
         msg.timestamp = timestamp
@@ -848,7 +859,7 @@ class LoopbackBus(BusABC):
         msg.channel = self.channel_name
         msg.data = bytearray() if flags & _F_REMOTE else buf[start:end]
         msg.dlc = dlc
-        return msg, False
+        return msg
 
     def _rest_done(self) -> None:
         """No frames of a read message wait any more."""
