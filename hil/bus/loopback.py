@@ -63,8 +63,9 @@ channel names are per user (another user's ``rig1`` is another channel).
 
 Wire format of one message: ``<IBBBx`` header (arbitration id, flags, dlc, data length)
 followed by the data bytes; one message may carry several such frames back to back (see
-:meth:`LoopbackBus.hold`): a receiver returns them one by one, in order, each as its own
-``can.Message``, so what python-can tools see does not change.
+:meth:`LoopbackBus.hold`, and :meth:`LoopbackBus.datagram`, the same message laid out once and
+filled in place by a sender that sends the same frames every step): a receiver returns them one
+by one, in order, each as its own ``can.Message``, so what python-can tools see does not change.
 """
 
 from __future__ import annotations
