@@ -11,7 +11,12 @@ with the real-time settings (``[clock.realtime]``) on and off.
 RLIMIT_RTPRIO), ``policy = "fifo"`` and ``mlockall = true``; "off" is every setting off
 (placement "inherit", no GC freeze, no spin, no timer slack or switch interval change).
 
-    .venv/bin/python benchmarks/bench_rig.py [--seconds 5] [--only lockstep|realtime]
+    .venv/bin/python benchmarks/bench_rig.py [--seconds 5] [--only lockstep|realtime] [--repeat 5]
+                                             [--set KEY=VALUE ...]
+
+``--repeat``: lockstep chains run that many times (this VM's speed wanders by tens of percent
+over a minute: one run is no figure), reported as median and best; ``--set``: config overrides
+for every chain run (e.g. ``clock.command_window_from='deadline'``).
 """
 
 from __future__ import annotations
@@ -80,9 +85,12 @@ def raw_round_trip_s(pair: bool, n: int = 3000) -> float:
     return statistics.median(out) * 1e-6
 
 
+EXTRA: list[str] = []  # --set overrides, for every chain run
+
+
 def chain(seconds: float, clock: str, out: str, settings: list[str]) -> dict:
     rig = load_rig(RIG, [f"clock.mode='{clock}'", f"scenario.duration_s={seconds}", "telemetry.enabled=false",
-                         "watchdog.fail_run=false", *settings])
+                         "watchdog.fail_run=false", *settings, *EXTRA])
     result = run_rig(rig, out_dir=out, progress=False)
     s = result.summary
     # steps/s of the loop itself: realtime_factor x steps per simulated second
@@ -107,18 +115,22 @@ def bare_timer(seconds: float, settings: list[str]) -> np.ndarray:
     return late / 1e3
 
 
-def lockstep(seconds: float, out: str) -> None:
+def lockstep(seconds: float, out: str, repeat: int = 1) -> None:
     fmu = fmu_step_s(20000)
     for name, settings, pair in (("on", ON, True), ("off", OFF, False)):
         rtt = raw_round_trip_s(pair)
         bound = 1.0 / (fmu + rtt)
-        lock = chain(seconds, "lockstep", out, settings)
+        runs = [chain(seconds, "lockstep", out, settings) for _ in range(repeat)]
+        speeds = sorted(r["steps_per_s"] for r in runs)
+        lock = min(runs, key=lambda r: abs(r["steps_per_s"] - statistics.median(speeds)))
         t = lock["summary"]["timing"]
         cs = lock["summary"]["controller"]["stats"]["compute_us"]
         place = t["realtime_settings"]["placement"]["name"]
-        print(f"lockstep, settings {name} ({place}): chain {lock['steps_per_s']:.0f} steps/s; bound "
+        median = statistics.median(speeds)
+        spread = f" (median of {repeat}; best {speeds[-1]:.0f}, worst {speeds[0]:.0f})" if repeat > 1 else ""
+        print(f"lockstep, settings {name} ({place}): chain {median:.0f} steps/s{spread}; bound "
               f"1/(FMU {fmu * 1e6:.1f} us + raw round trip {rtt * 1e6:.1f} us) = {bound:.0f} steps/s; "
-              f"chain/bound = {lock['steps_per_s'] / bound:.3f}")
+              f"chain/bound = {median / bound:.3f}")
         print(f"  command round trip p50/p99 {t['rtt_us']['p50']:.0f}/{t['rtt_us']['p99']:.0f} us; controller "
               f"compute p50/p99 {cs['p50']:.1f}/{cs['p99']:.1f} us")
 
@@ -143,12 +155,15 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--seconds", type=float, default=5.0)
     ap.add_argument("--only", choices=("lockstep", "realtime"))
+    ap.add_argument("--repeat", type=int, default=1, help="lockstep chain runs per setting (median, best)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="config override for the chains")
     args = ap.parse_args()
+    EXTRA.extend(args.set)
     print(f"load average {os.getloadavg()[0]:.2f}, CPUs {sorted(os.sched_getaffinity(0))}, "
           f"real-time policy {'allowed' if MAY_FIFO else 'not allowed'}")
     with tempfile.TemporaryDirectory() as out:
         if args.only in (None, "lockstep"):
-            lockstep(args.seconds, out)
+            lockstep(args.seconds, out, args.repeat)
         if args.only in (None, "realtime"):
             realtime(args.seconds, out)
 
