@@ -7,9 +7,10 @@ with the real-time settings (``[clock.realtime]``) on and off.
 2. realtime 1 kHz: missed commands, overruns and lateness p99 of the rig against a bare
    timer loop (the same pacer, doing nothing) run with the same real-time settings.
 
-"on" is ``[clock.realtime]`` with the defaults plus, where this process may (root or
-RLIMIT_RTPRIO), ``policy = "fifo"`` and ``mlockall = true``; "off" is every setting off
-(placement "inherit", no GC freeze, no spin, no timer slack or switch interval change).
+"on" is ``[clock.realtime]`` with the defaults (``keep_awake`` among them) plus, where this
+process may (root or RLIMIT_RTPRIO), ``policy = "fifo"`` and ``mlockall = true``; "off" is every setting off
+(placement "inherit", no keep-awake spinner, no GC freeze, no spin, no timer slack or switch
+interval change).
 
     .venv/bin/python benchmarks/bench_rig.py [--seconds 5] [--only lockstep|realtime] [--repeat 5]
                                              [--set KEY=VALUE ...]
@@ -45,7 +46,8 @@ from bench_bus_roundtrip import bench_raw  # noqa: E402 - the sibling benchmark'
 RIG = Path(__file__).resolve().parent.parent / "rig_config" / "s001_pid.toml"
 MAY_FIFO = os.geteuid() == 0 or resource.getrlimit(resource.RLIMIT_RTPRIO)[0] > 0
 
-OFF = ["clock.realtime.lockstep_placement='inherit'", "clock.realtime.realtime_placement='inherit'",
+OFF = ["clock.realtime.keep_awake=false",
+       "clock.realtime.lockstep_placement='inherit'", "clock.realtime.realtime_placement='inherit'",
        "clock.realtime.gc_freeze=false", "clock.realtime.spin_us=0", "clock.realtime.timer_slack_us=0",
        "clock.realtime.switch_interval_us=0"]
 ON = ["clock.realtime.policy='fifo'", "clock.realtime.mlockall=true"] if MAY_FIFO else []

@@ -19,6 +19,9 @@ The settings are applied by the process they concern and reported, never assumed
   ``gc.freeze()`` of everything built before the loop and no collection while it runs.
 * **the GIL**: a shorter switch interval while the loop runs, so a helper thread of the loop
   process (trace writer) gives the GIL back within ~0.2 ms instead of 5 ms.
+* **idle states** (``keep_awake``, paced clocks, no privileges needed): a SCHED_IDLE spinner on
+  the loop's and the controller's CPUs while the loop runs, so a wake-up never starts from an
+  idle CPU (``hil.keep_awake``).
 * **timers**: a timer slack of ``timer_slack_us`` (Linux rounds a SCHED_OTHER thread's sleeps
   up by 50 µs by default) and a bounded spin: the pacer sleeps to ``spin_us`` before each
   deadline and spins only that last part, so even at FIFO the loop sleeps most of each period
@@ -45,6 +48,8 @@ import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
+
+from hil.keep_awake import KeepAwake
 
 if TYPE_CHECKING:
     from hil.config.schema import RealtimeConfig
@@ -266,6 +271,7 @@ class RealtimeSettings:
         self._slack_before = -1
         self._said = False
         self.spin_ns = self._spin_ns()
+        self._awake: KeepAwake | None = None
 
     # --------------------------------------------------------------- steps
     def apply_process(self) -> None:
@@ -316,11 +322,16 @@ class RealtimeSettings:
             self._switch_interval_s = sys.getswitchinterval()
             sys.setswitchinterval(self.cfg.switch_interval_us * 1e-6)
             self.applied["loop"]["switch_interval_us"] = self.cfg.switch_interval_us
+        self._keep_awake()
         self._scheduling()
         self._say()
 
     def leave_loop(self) -> None:
-        """Right after the last step (or an error): SCHED_OTHER again, GC back on."""
+        """Right after the last step (or an error): SCHED_OTHER again, GC back on, the CPUs
+        free to idle."""
+        if self._awake is not None:
+            self._awake.stop()
+            self._awake = None
         for tid in self._policy_on:
             try:
                 os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
@@ -408,6 +419,20 @@ class RealtimeSettings:
         logger["cpus"] = cpus
         logger["processes"] = len(pids) - len(failed)
 
+    def _keep_awake(self) -> None:
+        loop = self.applied["loop"]
+        if not self.cfg.keep_awake:
+            return
+        if not self.paced:
+            loop["keep_awake_note"] = "not used in lockstep (the loop never waits for a deadline)"
+            return
+        cpus = [*loop.get("cpus", []), *self.applied["controller"].get("cpus", [])]
+        self._awake = KeepAwake(cpus)
+        self._awake.start()
+        loop["keep_awake_cpus"] = self._awake.started
+        if self._awake.failed:
+            self.not_applied.append("keep_awake: " + "; ".join(self._awake.failed))
+
     def _scheduling(self) -> None:
         cfg = self.cfg
         loop, ctl = self.applied["loop"], self.applied["controller"]
@@ -459,6 +484,7 @@ class RealtimeSettings:
             "requested": {"policy": cfg.policy, "priority": cfg.priority,
                           "controller_priority": cfg.controller_priority or cfg.priority,
                           "mlockall": cfg.mlockall, "gc_freeze": cfg.gc_freeze, "spin_us": cfg.spin_us,
+                          "keep_awake": cfg.keep_awake,
                           "timer_slack_us": cfg.timer_slack_us, "switch_interval_us": cfg.switch_interval_us,
                           "placement": self.placement.name},
             "inherited_cpus": self.inherited,

@@ -7,7 +7,11 @@ had a chance to send."""
 
 from __future__ import annotations
 
+import os
+import resource
+
 import numpy as np
+import pytest
 
 from hil.rig.trace import read_trace
 from tests.faults.conftest import HilRun
@@ -15,8 +19,14 @@ from tests.faults.fault_fmu import fault_overrides
 
 STALL_STEP = 200  # the 201st plant step sleeps 30 ms: 6 wall steps of 5 ms
 # a 5 ms wall step (scaled to a fifth of real time): the window (0.8 of it) dwarfs the command
-# round trip even on a loaded machine, so only the stall can make a command miss
-ARGS = ["--clock", "scaled:0.2", "--set", "telemetry.enabled=false", "--set", "scenario.duration_s=0.4"]
+# round trip even on a loaded machine, so only the stall can make a command miss. At SCHED_FIFO
+# (loop and controller on one CPU) the controller runs only when the loop waits: without it the
+# kernel may let the woken controller answer inside the loop's send, before a deadline-mode
+# loop looks, and the deadline case would pass or fail by chance
+ARGS = ["--clock", "scaled:0.2", "--set", "telemetry.enabled=false", "--set", "scenario.duration_s=0.4",
+        "--set", "clock.realtime.policy='fifo'"]
+MAY_FIFO = os.geteuid() == 0 or resource.getrlimit(resource.RLIMIT_RTPRIO)[0] > 0
+pytestmark = pytest.mark.skipif(not MAY_FIFO, reason="needs SCHED_FIFO (root or RLIMIT_RTPRIO)")
 
 
 def _run(tmp_path, fault_fmu, window_from: str):

@@ -10,6 +10,7 @@ import resource
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -248,3 +249,58 @@ def test_pair_placement_puts_the_controller_with_the_loop_and_other_children_on_
         rt.close()
         other.kill()
         other.wait()
+
+
+def _spinners_of(pid: int) -> list[int]:
+    """The children of ``pid`` at SCHED_IDLE: the keep-awake spinners it started (by their policy,
+    as the kernel has it: one on a busy CPU may not have got as far as its command line yet)."""
+    out = []
+    for kid in Path(f"/proc/{pid}/task/{pid}/children").read_text().split():
+        try:
+            if os.sched_getscheduler(int(kid)) == os.SCHED_IDLE:
+                out.append(int(kid))
+        except OSError:
+            continue  # ended meanwhile
+    return out
+
+
+def test_keep_awake_spins_at_sched_idle_on_the_loop_and_controller_cpus_while_the_loop_runs(sleeper):
+    cpus = sorted(os.sched_getaffinity(0))
+    cfg = RealtimeConfig(keep_awake=True, gc_freeze=False, realtime_placement="inherit",
+                         controller_cpus=[cpus[-1]], loop_cpus=[cpus[0]])
+    rt = RealtimeSettings(cfg, paced=True, period_ns=1_000_000)
+    rt.apply_process()
+    rt.place_controller(sleeper.pid)
+    try:
+        rt.enter_loop()
+        spinners = _spinners_of(os.getpid())
+        seen = {pid: (chrt_of(pid), status_field(pid, "Cpus_allowed_list")) for pid in spinners}
+    finally:
+        rt.close()
+    assert sorted(cpu_list(allowed)[0] for _, allowed in seen.values()) == sorted({cpus[0], cpus[-1]})
+    assert all("SCHED_IDLE" in sched for sched, _ in seen.values()), seen
+    assert rt.report()["applied"]["loop"]["keep_awake_cpus"] == sorted({cpus[0], cpus[-1]})
+    assert rt.report()["requested"]["keep_awake"] is True
+    assert _spinners_of(os.getpid()) == [] and not any(Path(f"/proc/{p}").exists() for p in spinners)
+
+
+def test_keep_awake_is_not_used_in_lockstep():
+    rt = RealtimeSettings(RealtimeConfig(keep_awake=True, gc_freeze=False, lockstep_placement="inherit"),
+                          paced=False, period_ns=1_000_000)
+    try:
+        rt.enter_loop()
+        assert _spinners_of(os.getpid()) == []
+    finally:
+        rt.close()
+    assert "not used in lockstep" in rt.report()["applied"]["loop"]["keep_awake_note"]
+
+
+def test_a_spinner_ends_by_itself_when_the_process_that_started_it_is_gone():
+    code = ("import os; from hil.keep_awake import KeepAwake; k = KeepAwake([0]); k.start(); "
+            "print(k.pids[0], flush=True); os._exit(0)")  # dies without stopping it
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=REPO)
+    pid = int(out.stdout)
+    deadline = time.monotonic() + 10
+    while Path(f"/proc/{pid}").exists() and status_field(pid, "State")[0] != "Z" and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert not Path(f"/proc/{pid}").exists() or status_field(pid, "State")[0] == "Z"

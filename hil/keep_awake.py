@@ -1,0 +1,75 @@
+"""Keep a run's CPUs out of their idle states while a paced loop runs (``clock.realtime.keep_awake``).
+
+A CPU with nothing to run goes idle: on bare metal into a C-state (tens to hundreds of µs to
+wake from), on a VM the hypervisor halts the virtual CPU and may give the core to someone else
+(this project's 2-vCPU VM: an idle machine's timer wake-ups are late by ~0.5–1 ms at p99, a
+busy one's by tens of µs). The kernel's ``idle=poll`` keeps every CPU polling; this does the
+same for the rig's CPUs only, from user space and without privileges: one process per CPU
+that spins at ``SCHED_IDLE``, the class that runs only when no other thread wants the CPU, so
+it never delays the loop, the controller or anything else (a SCHED_OTHER thread preempts it at
+once, a SCHED_FIFO one all the more). The CPUs show 100 % busy and draw full power while the
+loop runs; nothing else changes.
+
+A spinner ends when it is stopped (:meth:`KeepAwake.stop`) or when the thread that started it
+is gone (``PR_SET_PDEATHSIG``; and it compares its parent with the one it was given).
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+
+#: the spinner (-S -I: no site packages, no environment, nothing imported but os); the parent
+#: pins it and puts it on SCHED_IDLE right after the spawn, before its interpreter is up
+_SPIN = ("import ctypes,os,sys\n"
+         "parent=int(sys.argv[1])\n"
+         "ctypes.CDLL(None).prctl(1,9)\n"  # PR_SET_PDEATHSIG, SIGKILL: the kernel ends it with its parent
+         "if os.getppid()!=parent: sys.exit()\n"  # the parent died before that
+         "n=0\n"
+         "while True:\n"
+         "    n+=1\n"
+         "    if not n&0xFFFF and os.getppid()!=parent: break\n")
+
+
+class KeepAwake:
+    """One SCHED_IDLE spinner per CPU in ``cpus``; ``started`` lists the CPUs that got one and
+    ``failed`` says why the others did not."""
+
+    def __init__(self, cpus: list[int]):
+        self.cpus = sorted(set(cpus))
+        self.pids: list[int] = []
+        self.started: list[int] = []
+        self.failed: list[str] = []
+
+    def start(self) -> None:
+        me = str(os.getpid())
+        for cpu in self.cpus:
+            try:
+                pid = os.posix_spawn(sys.executable, [sys.executable, "-S", "-I", "-c", _SPIN, me], {})
+            except OSError as exc:
+                self.failed.append(f"CPU {cpu}: {exc.strerror}")
+                continue
+            self.pids.append(pid)
+            try:
+                os.sched_setscheduler(pid, os.SCHED_IDLE, os.sched_param(0))
+                os.sched_setaffinity(pid, {cpu})
+            except OSError as exc:
+                self.failed.append(f"CPU {cpu}: {exc.strerror}")
+                self._end(pid)
+                self.pids.remove(pid)
+                continue
+            self.started.append(cpu)
+
+    def stop(self) -> None:
+        for pid in self.pids:
+            self._end(pid)
+        self.pids = []
+
+    @staticmethod
+    def _end(pid: int) -> None:
+        try:
+            os.kill(pid, signal.SIGKILL)
+            os.waitpid(pid, 0)
+        except (ProcessLookupError, ChildProcessError):
+            pass
