@@ -1,7 +1,7 @@
 """``LoopbackBus.datagram``: a step's frames laid out once and sent with one call put the same
 bytes on the wire as ``hold`` / ``send`` / ``release`` of the same frames, so every receiver —
 python-can's ``recv`` included — sees the same frames; a ``FrameSet`` bound to one sends what
-its Message path sends."""
+its Message path sends. (A full receiver loses a datagram as a held message: test_bus_loopback.)"""
 
 from __future__ import annotations
 
@@ -69,20 +69,6 @@ def test_a_datagram_is_refused_where_it_would_change_frames(can_runtime_dir: Pat
         assert own.datagram(FRAMES) is None  # the own echo is per frame: frames go one by one
     with open_bus(fd=False) as classic, pytest.raises(LoopbackError, match="fd=False"):
         classic.datagram(FRAMES[:1])
-
-
-def test_a_full_receiver_loses_every_frame_of_a_datagram_counted_per_frame(can_runtime_dir: Path) -> None:
-    with open_bus() as a, open_bus() as slow:
-        name = slow.endpoint.name
-        while not a.tx_drops.get(name):  # fill slow's queue
-            try:
-                a.send(can.Message(arbitration_id=1, data=b"z"), timeout=0)
-            except LoopbackError:
-                pass
-        before = a.tx_drops[name]
-        with pytest.raises(LoopbackError):
-            a.datagram(FRAMES).send(0.0)
-        assert a.tx_drops[name] == before + len(FRAMES)
 
 
 def _rig_frames(rig):

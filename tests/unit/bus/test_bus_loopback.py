@@ -395,7 +395,9 @@ def test_held_frames_reach_an_asyncio_notifier_that_reads_one_frame_per_readines
         assert asyncio.run(listen(b, a)) == [0, 1, 2, 3]
 
 
-def test_a_full_receiver_loses_every_frame_of_a_held_message_counted_per_frame(can_runtime_dir: Path) -> None:
+@pytest.mark.parametrize("how", ["hold", "datagram"])
+def test_a_full_receiver_loses_every_frame_of_a_held_message_counted_per_frame(can_runtime_dir: Path,
+                                                                               how: str) -> None:
     with open_bus() as a, open_bus() as slow:
         name = slow.endpoint.name
         while not a.tx_drops.get(name):  # fill slow's queue
@@ -404,11 +406,15 @@ def test_a_full_receiver_loses_every_frame_of_a_held_message_counted_per_frame(c
             except LoopbackError:
                 pass
         before = a.tx_drops[name]
-        a.hold()
-        a.send(can.Message(arbitration_id=2, data=b"a"), 0.0)
-        a.send(can.Message(arbitration_id=3, data=b"b"), 0.0)
+        frames = [can.Message(arbitration_id=2, data=b"a"), can.Message(arbitration_id=3, data=b"b")]
         with pytest.raises(LoopbackError):
-            a.release(0.0)
+            if how == "hold":  # frame by frame, delivered as one message
+                a.hold()
+                for m in frames:
+                    a.send(m, 0.0)
+                a.release(0.0)
+            else:  # laid out once (LoopbackBus.datagram)
+                a.datagram(frames).send(0.0)
         assert a.tx_drops[name] == before + 2
 
 
