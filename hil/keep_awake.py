@@ -19,6 +19,9 @@ from __future__ import annotations
 import os
 import signal
 import sys
+from pathlib import Path
+
+CGROUP_ROOT = Path("/sys/fs/cgroup")
 
 #: the spinner (-S -I: no site packages, no environment, nothing imported but os); the parent
 #: pins it and puts it on SCHED_IDLE right after the spawn, before its interpreter is up
@@ -30,6 +33,37 @@ _SPIN = ("import ctypes,os,sys\n"
          "while True:\n"
          "    n+=1\n"
          "    if not n&0xFFFF and os.getppid()!=parent: break\n")
+
+
+def cpu_quota(cgroup_file: Path = Path("/proc/self/cgroup"), root: Path = CGROUP_ROOT) -> str | None:
+    """The CPU quota of this process's cgroup or one above it (``"200000 100000"``: 2 CPUs'
+    worth), None if there is none. A spinner would spend such a quota and get the whole group,
+    the loop included, throttled: with one, there is no keep-awake."""
+    try:
+        lines = cgroup_file.read_text().splitlines()
+    except OSError:
+        return None
+    for line in lines:
+        _, controllers, path = line.split(":", 2)
+        if controllers == "":  # cgroup v2: cpu.max is "max PERIOD" or "QUOTA PERIOD"
+            names, base = ("cpu.max",), root
+        elif "cpu" in controllers.split(","):  # v1: cpu.cfs_quota_us is -1 or the quota
+            names, base = ("cpu.cfs_quota_us",), root / controllers
+        else:
+            continue
+        where = base / path.lstrip("/")
+        while True:
+            for name in names:
+                try:
+                    value = (where / name).read_text().strip()
+                except OSError:
+                    continue
+                if value and not value.startswith(("max", "-1")):
+                    return f"{where / name} = {value}"
+            if where == base or base not in where.parents:
+                break
+            where = where.parent
+    return None
 
 
 class KeepAwake:

@@ -49,7 +49,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from hil.keep_awake import KeepAwake
+from hil.keep_awake import KeepAwake, cpu_quota
 
 if TYPE_CHECKING:
     from hil.config.schema import RealtimeConfig
@@ -426,7 +426,16 @@ class RealtimeSettings:
         if not self.paced:
             loop["keep_awake_note"] = "not used in lockstep (the loop never waits for a deadline)"
             return
-        cpus = [*loop.get("cpus", []), *self.applied["controller"].get("cpus", [])]
+        # only CPUs the placement gave the loop and the controller: "inherit" pins nothing, and
+        # a spinner on every CPU of a large machine would be a waste
+        cpus = [*self.placement.loop, *self.placement.controller]
+        if not cpus:
+            loop["keep_awake_note"] = "not used: the placement pins neither the loop nor the controller"
+            return
+        quota = cpu_quota()
+        if quota is not None:
+            self.not_applied.append(f"keep_awake: the cgroup has a CPU quota ({quota}) a spinner would use up")
+            return
         self._awake = KeepAwake(cpus)
         self._awake.start()
         loop["keep_awake_cpus"] = self._awake.started

@@ -149,7 +149,8 @@ class RealtimeConfig:
     spin_us: float = 100.0
     #: paced clocks: a SCHED_IDLE process spins on the loop's and the controller's CPUs while
     #: the loop runs, so they never go idle (a wake-up from idle is slow: hil.keep_awake); it
-    #: takes only time nothing else wants, but those CPUs show 100 % busy during the run
+    #: takes only time nothing else wants, but those CPUs show 100 % busy during the run (not with
+    #: placement "inherit", nor in a cgroup with a CPU quota)
     keep_awake: bool = True
     #: timer slack of the loop thread (Linux default 50 us for SCHED_OTHER)
     timer_slack_us: float = 1.0

@@ -304,3 +304,34 @@ def test_a_spinner_ends_by_itself_when_the_process_that_started_it_is_gone():
     while Path(f"/proc/{pid}").exists() and status_field(pid, "State")[0] != "Z" and time.monotonic() < deadline:
         time.sleep(0.01)
     assert not Path(f"/proc/{pid}").exists() or status_field(pid, "State")[0] == "Z"
+
+
+def test_keep_awake_needs_cpus_of_its_own():
+    rt = RealtimeSettings(RealtimeConfig(keep_awake=True, gc_freeze=False, realtime_placement="inherit"),
+                          paced=True, period_ns=1_000_000)
+    try:
+        rt.enter_loop()
+        assert _spinners_of(os.getpid()) == []  # "inherit" pins nothing: no spinner on every CPU
+    finally:
+        rt.close()
+    assert "placement pins neither" in rt.report()["applied"]["loop"]["keep_awake_note"]
+
+
+@pytest.mark.parametrize(("cgroup", "files", "quota"), [
+    ("0::/bench/run1\n", {"bench/run1/cpu.max": "max 100000", "bench/cpu.max": "200000 100000"},
+     "bench/cpu.max = 200000 100000"),  # v2: a quota on a parent counts
+    ("0::/bench\n", {"bench/cpu.max": "max 100000"}, None),
+    ("4:cpu,cpuacct:/docker/abc\n1:memory:/x\n", {"cpu,cpuacct/docker/abc/cpu.cfs_quota_us": "150000"},
+     "cpu,cpuacct/docker/abc/cpu.cfs_quota_us = 150000"),  # v1
+    ("4:cpu,cpuacct:/\n", {"cpu,cpuacct/cpu.cfs_quota_us": "-1"}, None),
+])
+def test_a_cpu_quota_of_the_cgroup_is_found_in_v1_and_v2_layouts(tmp_path, cgroup, files, quota):
+    from hil.keep_awake import cpu_quota
+
+    (tmp_path / "cgroup").write_text(cgroup)
+    root = tmp_path / "fs"
+    for rel, text in files.items():
+        (root / rel).parent.mkdir(parents=True, exist_ok=True)
+        (root / rel).write_text(text + "\n")
+    found = cpu_quota(tmp_path / "cgroup", root)
+    assert found == (None if quota is None else f"{root / quota.split(' = ')[0]} = {quota.split(' = ')[1]}")
