@@ -7,8 +7,8 @@ with the real-time settings (``[clock.realtime]``) on and off.
 2. realtime 1 kHz: missed commands, overruns and lateness p99 of the rig against a bare
    timer loop (the same pacer, doing nothing) run with the same real-time settings.
 
-"on" is ``[clock.realtime]`` with the defaults (``keep_awake`` among them) plus, where this
-process may (root or RLIMIT_RTPRIO), ``policy = "fifo"`` and ``mlockall = true``; "off" is every setting off
+"on" is ``[clock.realtime]`` with the defaults plus, where this process may (root or
+RLIMIT_RTPRIO), ``policy = "fifo"``, ``mlockall = true`` and ``keep_awake = true``; "off" is every setting off
 (placement "inherit", no keep-awake spinner, no GC freeze, no spin, no timer slack or switch
 interval change).
 
@@ -50,7 +50,8 @@ OFF = ["clock.realtime.keep_awake=false",
        "clock.realtime.lockstep_placement='inherit'", "clock.realtime.realtime_placement='inherit'",
        "clock.realtime.gc_freeze=false", "clock.realtime.spin_us=0", "clock.realtime.timer_slack_us=0",
        "clock.realtime.switch_interval_us=0"]
-ON = ["clock.realtime.policy='fifo'", "clock.realtime.mlockall=true"] if MAY_FIFO else []
+ON = (["clock.realtime.policy='fifo'", "clock.realtime.mlockall=true", "clock.realtime.keep_awake=true"]
+      if MAY_FIFO else [])
 
 
 def fmu_step_s(n: int) -> float:

@@ -5,10 +5,12 @@ wake from), on a VM the hypervisor halts the virtual CPU and may give the core t
 (this project's 2-vCPU VM: an idle machine's timer wake-ups are late by ~0.5–1 ms at p99, a
 busy one's by tens of µs). The kernel's ``idle=poll`` keeps every CPU polling; this does the
 same for the rig's CPUs only, from user space and without privileges: one process per CPU
-that spins at ``SCHED_IDLE``, the class that runs only when no other thread wants the CPU, so
-it never delays the loop, the controller or anything else (a SCHED_OTHER thread preempts it at
-once, a SCHED_FIFO one all the more). The CPUs show 100 % busy and draw full power while the
-loop runs; nothing else changes.
+that spins at ``SCHED_IDLE``, in a session of its own at autogroup nice 19. It is used only when
+the loop (and a controller on the same CPU) run at a real-time policy, which always preempts
+it: with the kernel's autogroups (``/proc/sys/kernel/sched_autogroup_enabled``) a SCHED_IDLE
+task still gets its session's share against other sessions' SCHED_OTHER threads, and on this
+VM it starved a SCHED_OTHER controller for seconds. The CPUs show 100 % busy and draw full
+power while the loop runs; nothing else changes.
 
 A spinner ends when it is stopped (:meth:`KeepAwake.stop`) or when the thread that started it
 is gone (``PR_SET_PDEATHSIG``; and it compares its parent with the one it was given).
@@ -26,6 +28,7 @@ CGROUP_ROOT = Path("/sys/fs/cgroup")
 #: the spinner (-S -I: no site packages, no environment, nothing imported but os); the parent
 #: pins it and puts it on SCHED_IDLE right after the spawn, before its interpreter is up
 _SPIN = ("import ctypes,os,sys\n"
+         "os.sched_setscheduler(0,os.SCHED_IDLE,os.sched_param(0))\n"  # whatever it was started at
          "parent=int(sys.argv[1])\n"
          "ctypes.CDLL(None).prctl(1,9)\n"  # PR_SET_PDEATHSIG, SIGKILL: the kernel ends it with its parent
          "if os.getppid()!=parent: sys.exit()\n"  # the parent died before that
@@ -33,6 +36,15 @@ _SPIN = ("import ctypes,os,sys\n"
          "while True:\n"
          "    n+=1\n"
          "    if not n&0xFFFF and os.getppid()!=parent: break\n")
+
+
+def _lowest_autogroup(pid: int) -> None:
+    """Nice 19 for the spinner's autogroup (kernels with CONFIG_SCHED_AUTOGROUP weigh sessions
+    against each other; without it there is no such file and nothing to do)."""
+    try:
+        Path(f"/proc/{pid}/autogroup").write_text("19")
+    except OSError:
+        pass
 
 
 def cpu_quota(cgroup_file: Path = Path("/proc/self/cgroup"), root: Path = CGROUP_ROOT) -> str | None:
@@ -80,7 +92,9 @@ class KeepAwake:
         me = str(os.getpid())
         for cpu in self.cpus:
             try:
-                pid = os.posix_spawn(sys.executable, [sys.executable, "-S", "-I", "-c", _SPIN, me], {})
+                # a session of its own (its own autogroup, at nice 19 below): what it shares with
+                # other SCHED_OTHER work of the machine is as little as the kernel allows
+                pid = os.posix_spawn(sys.executable, [sys.executable, "-S", "-I", "-c", _SPIN, me], {}, setsid=True)
             except OSError as exc:
                 self.failed.append(f"CPU {cpu}: {exc.strerror}")
                 continue
@@ -88,6 +102,7 @@ class KeepAwake:
             try:
                 os.sched_setscheduler(pid, os.SCHED_IDLE, os.sched_param(0))
                 os.sched_setaffinity(pid, {cpu})
+                _lowest_autogroup(pid)
             except OSError as exc:
                 self.failed.append(f"CPU {cpu}: {exc.strerror}")
                 self._end(pid)

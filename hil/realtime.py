@@ -322,8 +322,11 @@ class RealtimeSettings:
             self._switch_interval_s = sys.getswitchinterval()
             sys.setswitchinterval(self.cfg.switch_interval_us * 1e-6)
             self.applied["loop"]["switch_interval_us"] = self.cfg.switch_interval_us
+        # spinners first, while this thread is still SCHED_OTHER: a child started by a FIFO thread
+        # would begin life at FIFO; they are SCHED_IDLE before the loop gets its policy
         self._keep_awake()
         self._scheduling()
+        self._keep_awake_check()
         self._say()
 
     def leave_loop(self) -> None:
@@ -426,8 +429,14 @@ class RealtimeSettings:
         if not self.paced:
             loop["keep_awake_note"] = "not used in lockstep (the loop never waits for a deadline)"
             return
-        # only CPUs the placement gave the loop and the controller: "inherit" pins nothing, and
-        # a spinner on every CPU of a large machine would be a waste
+        if self.cfg.policy == "other":
+            # under SCHED_OTHER the kernel's autogroups weigh the spinner's session against the
+            # controller's as equals: SCHED_IDLE then does not make it yield, and it can starve
+            # the controller (seen here: 2 s without a command). A real-time thread always preempts it.
+            loop["keep_awake_note"] = "not used: needs policy fifo or rr (a spinner can starve SCHED_OTHER threads)"
+            return
+        # only CPUs the placement gave the loop and the controller: "inherit" pins nothing (a
+        # spinner on every CPU of a large machine would be a waste)
         cpus = [*self.placement.loop, *self.placement.controller]
         if not cpus:
             loop["keep_awake_note"] = "not used: the placement pins neither the loop nor the controller"
@@ -441,6 +450,20 @@ class RealtimeSettings:
         loop["keep_awake_cpus"] = self._awake.started
         if self._awake.failed:
             self.not_applied.append("keep_awake: " + "; ".join(self._awake.failed))
+
+    def _keep_awake_check(self) -> None:
+        """The spinners stay only if every thread on their CPUs got the real-time policy (one
+        that was refused, say for lack of CAP_SYS_NICE, must not share a CPU with a spinner)."""
+        if self._awake is None:
+            return
+        loop, ctl = self.applied["loop"], self.applied["controller"]
+        rt = ("fifo", "rr")
+        if loop.get("policy") in rt and (ctl.get("policy") in rt or not self.controller_pids):
+            return
+        self._awake.stop()
+        self._awake = None
+        loop["keep_awake_cpus"] = []
+        self.not_applied.append("keep_awake: stopped, the loop or the controller did not get the real-time policy")
 
     def _scheduling(self) -> None:
         cfg = self.cfg

@@ -147,11 +147,11 @@ class RealtimeConfig:
     gc_freeze: bool = True
     #: paced clocks: sleep to this long before each deadline, spin only the rest (bounded)
     spin_us: float = 100.0
-    #: paced clocks: a SCHED_IDLE process spins on the loop's and the controller's CPUs while
-    #: the loop runs, so they never go idle (a wake-up from idle is slow: hil.keep_awake); it
-    #: takes only time nothing else wants, but those CPUs show 100 % busy during the run (not with
-    #: placement "inherit", nor in a cgroup with a CPU quota)
-    keep_awake: bool = True
+    #: paced clocks with policy fifo / rr: a SCHED_IDLE process spins on the loop's and the
+    #: controller's CPUs while the loop runs, so they never go idle (a wake-up from idle is slow:
+    #: hil.keep_awake); those CPUs show 100 % busy during the run (not with placement "inherit",
+    #: nor in a cgroup with a CPU quota)
+    keep_awake: bool = False
     #: timer slack of the loop thread (Linux default 50 us for SCHED_OTHER)
     timer_slack_us: float = 1.0
     #: the loop process's GIL switch interval while the loop runs (Python's default 5000 us

@@ -264,9 +264,10 @@ def _spinners_of(pid: int) -> list[int]:
     return out
 
 
+@pytest.mark.skipif(not ROOT, reason="needs SCHED_FIFO for the loop and the controller")
 def test_keep_awake_spins_at_sched_idle_on_the_loop_and_controller_cpus_while_the_loop_runs(sleeper):
     cpus = sorted(os.sched_getaffinity(0))
-    cfg = RealtimeConfig(keep_awake=True, gc_freeze=False, realtime_placement="inherit",
+    cfg = RealtimeConfig(keep_awake=True, policy="fifo", gc_freeze=False, realtime_placement="inherit",
                          controller_cpus=[cpus[-1]], loop_cpus=[cpus[0]])
     rt = RealtimeSettings(cfg, paced=True, period_ns=1_000_000)
     rt.apply_process()
@@ -275,8 +276,12 @@ def test_keep_awake_spins_at_sched_idle_on_the_loop_and_controller_cpus_while_th
         rt.enter_loop()
         spinners = _spinners_of(os.getpid())
         seen = {pid: (chrt_of(pid), status_field(pid, "Cpus_allowed_list")) for pid in spinners}
+        own_sessions = [os.getsid(pid) == pid for pid in spinners]
+        autogroups = [Path(f"/proc/{pid}/autogroup").read_text() for pid in spinners
+                      if Path(f"/proc/{pid}/autogroup").exists()]
     finally:
         rt.close()
+    assert all(own_sessions) and all(g.strip().endswith("nice 19") for g in autogroups), autogroups
     assert sorted(cpu_list(allowed)[0] for _, allowed in seen.values()) == sorted({cpus[0], cpus[-1]})
     assert all("SCHED_IDLE" in sched for sched, _ in seen.values()), seen
     assert rt.report()["applied"]["loop"]["keep_awake_cpus"] == sorted({cpus[0], cpus[-1]})
@@ -306,15 +311,30 @@ def test_a_spinner_ends_by_itself_when_the_process_that_started_it_is_gone():
     assert not Path(f"/proc/{pid}").exists() or status_field(pid, "State")[0] == "Z"
 
 
+@pytest.mark.skipif(not ROOT, reason="needs SCHED_FIFO for the loop")
 def test_keep_awake_needs_cpus_of_its_own():
-    rt = RealtimeSettings(RealtimeConfig(keep_awake=True, gc_freeze=False, realtime_placement="inherit"),
-                          paced=True, period_ns=1_000_000)
+    rt = RealtimeSettings(RealtimeConfig(keep_awake=True, policy="fifo", gc_freeze=False,
+                                         realtime_placement="inherit"), paced=True, period_ns=1_000_000)
     try:
         rt.enter_loop()
         assert _spinners_of(os.getpid()) == []  # "inherit" pins nothing: no spinner on every CPU
     finally:
         rt.close()
     assert "placement pins neither" in rt.report()["applied"]["loop"]["keep_awake_note"]
+
+
+def test_keep_awake_is_not_used_without_a_real_time_policy(sleeper):
+    """Under SCHED_OTHER a spinner in another session is weighed against the controller's session
+    as an equal (autogroups): it could starve the controller, so there is none."""
+    cfg = RealtimeConfig(keep_awake=True, gc_freeze=False, loop_cpus=[0], controller_cpus=[0])
+    rt = RealtimeSettings(cfg, paced=True, period_ns=1_000_000)
+    rt.place_controller(sleeper.pid)
+    try:
+        rt.enter_loop()
+        assert _spinners_of(os.getpid()) == []
+    finally:
+        rt.close()
+    assert "needs policy fifo or rr" in rt.report()["applied"]["loop"]["keep_awake_note"]
 
 
 @pytest.mark.parametrize(("cgroup", "files", "quota"), [
