@@ -336,11 +336,10 @@ COMMANDS = {"run": _cmd_run, "check": _cmd_check, "dbc": _cmd_dbc, "new": _cmd_n
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    if args.command in ("run", "controller"):
+    if args.command in ("run", "controller"):  # processes that start often (hil.bus.can_without_mf4)
         # before numpy loads: one OpenBLAS thread (its idle workers spin on the rig's CPUs; see
         # hil.rig.supervisor), for the loop process and the controllers it starts too
         os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-    if args.command in ("run", "controller"):  # processes that start often (hil.bus.can_without_mf4)
         from hil.bus.can_without_mf4 import import_can_without_mf4
 
         import_can_without_mf4()

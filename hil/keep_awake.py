@@ -25,8 +25,9 @@ from pathlib import Path
 
 CGROUP_ROOT = Path("/sys/fs/cgroup")
 
-#: the spinner (-S -I: no site packages, no environment, nothing imported but os); the parent
-#: pins it and puts it on SCHED_IDLE right after the spawn, before its interpreter is up
+#: the spinner (-S -I: no site packages, no environment; os and ctypes only). It puts itself on
+#: SCHED_IDLE first (a child of a FIFO thread would start at FIFO); the parent also does, and
+#: pins it, right after the spawn
 _SPIN = ("import ctypes,os,sys\n"
          "os.sched_setscheduler(0,os.SCHED_IDLE,os.sched_param(0))\n"  # whatever it was started at
          "parent=int(sys.argv[1])\n"
@@ -58,20 +59,19 @@ def cpu_quota(cgroup_file: Path = Path("/proc/self/cgroup"), root: Path = CGROUP
     for line in lines:
         _, controllers, path = line.split(":", 2)
         if controllers == "":  # cgroup v2: cpu.max is "max PERIOD" or "QUOTA PERIOD"
-            names, base = ("cpu.max",), root
+            name, base = "cpu.max", root
         elif "cpu" in controllers.split(","):  # v1: cpu.cfs_quota_us is -1 or the quota
-            names, base = ("cpu.cfs_quota_us",), root / controllers
+            name, base = "cpu.cfs_quota_us", root / controllers
         else:
             continue
         where = base / path.lstrip("/")
         while True:
-            for name in names:
-                try:
-                    value = (where / name).read_text().strip()
-                except OSError:
-                    continue
-                if value and not value.startswith(("max", "-1")):
-                    return f"{where / name} = {value}"
+            try:
+                value = (where / name).read_text().strip()
+            except OSError:
+                value = ""
+            if value and not value.startswith(("max", "-1")):
+                return f"{where / name} = {value}"
             if where == base or base not in where.parents:
                 break
             where = where.parent

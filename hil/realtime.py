@@ -19,8 +19,8 @@ The settings are applied by the process they concern and reported, never assumed
   ``gc.freeze()`` of everything built before the loop and no collection while it runs.
 * **the GIL**: a shorter switch interval while the loop runs, so a helper thread of the loop
   process (trace writer) gives the GIL back within ~0.2 ms instead of 5 ms.
-* **idle states** (``keep_awake``, paced clocks, no privileges needed): a SCHED_IDLE spinner on
-  the loop's and the controller's CPUs while the loop runs, so a wake-up never starts from an
+* **idle states** (``keep_awake``, paced clocks with policy fifo / rr only): a SCHED_IDLE spinner
+  on the loop's and the controller's CPUs while the loop runs, so a wake-up never starts from an
   idle CPU (``hil.keep_awake``).
 * **timers**: a timer slack of ``timer_slack_us`` (Linux rounds a SCHED_OTHER thread's sleeps
   up by 50 µs by default) and a bounded spin: the pacer sleeps to ``spin_us`` before each

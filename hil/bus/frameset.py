@@ -121,8 +121,7 @@ class FrameSet:
         """Encode ``values`` (aligned with ``names``) with counter ``seq`` and send every frame."""
         datagram = self._datagram
         if datagram is not None and bus is datagram.bus:
-            for codec, slot, _msg in self._sends:
-                codec.encode(seq, values if slot is None else values[slot])
+            self.encode(seq, values)
             try:
                 datagram.send(timeout)
             except can.CanOperationError as exc:

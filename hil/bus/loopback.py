@@ -515,14 +515,7 @@ class LoopbackBus(BusABC):
                 )
             wire_n = n
             dlc = msg.dlc
-        flags = (
-            (_F_EXTENDED if msg.is_extended_id else 0)
-            | (_F_REMOTE if msg.is_remote_frame else 0)
-            | (_F_ERROR if msg.is_error_frame else 0)
-            | (_F_FD if is_fd else 0)
-            | (_F_BRS if msg.bitrate_switch else 0)
-            | (_F_ESI if msg.error_state_indicator else 0)
-        )
+        flags = _flags_of(msg)
         with self._tx_lock:
             if self._holding:
                 if self._batch_frames == _BATCH_FRAMES:
@@ -768,29 +761,32 @@ class LoopbackBus(BusABC):
         if self._filters is not None:
             return super().recv(timeout)
         off = self._rx_next
-        if off:  # the next frame of a message already read: no wait, no system call
-            msg = self._frame_at(off, self._rx_end)
-            if msg is not None:
-                if _BUS_LOG.isEnabledFor(self.RECV_LOGGING_LEVEL):
-                    _BUS_LOG.log(self.RECV_LOGGING_LEVEL, "Received: %s", msg)
-                return msg
-        recv = self._next_frame
-        if timeout is not None and timeout > 0:
-            deadline = time.monotonic() + timeout
-            msg = recv(timeout)
-            while msg is None:  # the timeout, or a frame not returned (malformed, an ignored error frame)
-                remaining = deadline - time.monotonic()
-                if remaining <= 0:
-                    return None
-                msg = recv(remaining)
-        else:
-            msg = recv(timeout)
-            while msg is None and timeout is None:
-                msg = recv(None)
+        # the next frame of a message already read: no wait, no system call
+        msg = self._frame_at(off, self._rx_end) if off else None
+        if msg is None:
+            msg = self._wait_frame(timeout)
             if msg is None:
                 return None
         if _BUS_LOG.isEnabledFor(self.RECV_LOGGING_LEVEL):
             _BUS_LOG.log(self.RECV_LOGGING_LEVEL, "Received: %s", msg)
+        return msg
+
+    def _wait_frame(self, timeout: float | None) -> can.Message | None:
+        """The next frame within ``timeout`` (python-can's: None waits for ever, 0 not at all),
+        passing over what is no frame (a malformed message, an ignored error frame)."""
+        recv = self._next_frame
+        if timeout is not None and timeout > 0:
+            deadline = time.monotonic() + timeout
+            msg = recv(timeout)
+            while msg is None:
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    return None
+                msg = recv(remaining)
+            return msg
+        msg = recv(timeout)
+        while msg is None and timeout is None:
+            msg = recv(None)
         return msg
 
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
@@ -925,6 +921,13 @@ class LoopbackBus(BusABC):
         return [{"interface": "hil_loopback", "channel": c} for c in channels]
 
 
+def _flags_of(msg: can.Message) -> int:
+    """The flags byte of ``msg`` on the wire."""
+    return ((_F_EXTENDED if msg.is_extended_id else 0) | (_F_REMOTE if msg.is_remote_frame else 0)
+            | (_F_ERROR if msg.is_error_frame else 0) | (_F_FD if msg.is_fd else 0)
+            | (_F_BRS if msg.bitrate_switch else 0) | (_F_ESI if msg.error_state_indicator else 0))
+
+
 class Datagram:
     """Frames a :class:`LoopbackBus` sends together, laid out once (:meth:`LoopbackBus.datagram`).
 
@@ -954,8 +957,7 @@ class Datagram:
                     raise LoopbackError(f"{bus.channel_info}: classical frame 0x{msg.arbitration_id:X} has {n} "
                                         "data bytes, at most 8")
                 dlc = n
-            flags = ((_F_EXTENDED if msg.is_extended_id else 0) | (_F_FD if msg.is_fd else 0)
-                     | (_F_BRS if msg.bitrate_switch else 0) | (_F_ESI if msg.error_state_indicator else 0))
+            flags = _flags_of(msg)
             layout.append((msg.arbitration_id, flags, dlc, n, size))
             size += _HEADER_SIZE + n
         self.buffer = bytearray(size)

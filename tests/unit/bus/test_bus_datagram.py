@@ -100,8 +100,13 @@ def test_a_frame_set_bound_to_a_datagram_sends_what_it_sends_frame_by_frame(can_
         assert _raw_message(b) == expected
 
         alone = _rig_frames(rig)[0]  # a set with a datagram of its own sends through it
-        alone.bind(a.datagram(alone.messages()))
+        own = a.datagram(alone.messages())
+        alone.bind(own)
+        sent_with = []
+        deliver = own.send
+        own.send = lambda timeout=None: (sent_with.append(timeout), deliver(timeout))  # a spy, still sending
         alone.send(a, 7, y, 0.0)
+        assert sent_with == [0.0]  # one call of the datagram, not frame by frame
         got = b.recv(1.0)
         ref = by_frame[0].messages()[0]
         assert got is not None and bytes(got.data) == bytes(ref.data)

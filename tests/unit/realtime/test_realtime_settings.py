@@ -264,6 +264,17 @@ def _spinners_of(pid: int) -> list[int]:
     return out
 
 
+def _spinners_while_looping(rt: RealtimeSettings, controller: subprocess.Popen | None = None) -> list[int]:
+    """The spinners this process has while ``rt``'s loop runs (``enter_loop`` to ``close``)."""
+    if controller is not None:
+        rt.place_controller(controller.pid)
+    try:
+        rt.enter_loop()
+        return _spinners_of(os.getpid())
+    finally:
+        rt.close()
+
+
 @pytest.mark.skipif(not ROOT, reason="needs SCHED_FIFO for the loop and the controller")
 def test_keep_awake_spins_at_sched_idle_on_the_loop_and_controller_cpus_while_the_loop_runs(sleeper):
     cpus = sorted(os.sched_getaffinity(0))
@@ -292,11 +303,7 @@ def test_keep_awake_spins_at_sched_idle_on_the_loop_and_controller_cpus_while_th
 def test_keep_awake_is_not_used_in_lockstep():
     rt = RealtimeSettings(RealtimeConfig(keep_awake=True, gc_freeze=False, lockstep_placement="inherit"),
                           paced=False, period_ns=1_000_000)
-    try:
-        rt.enter_loop()
-        assert _spinners_of(os.getpid()) == []
-    finally:
-        rt.close()
+    assert _spinners_while_looping(rt) == []
     assert "not used in lockstep" in rt.report()["applied"]["loop"]["keep_awake_note"]
 
 
@@ -315,11 +322,7 @@ def test_a_spinner_ends_by_itself_when_the_process_that_started_it_is_gone():
 def test_keep_awake_needs_cpus_of_its_own():
     rt = RealtimeSettings(RealtimeConfig(keep_awake=True, policy="fifo", gc_freeze=False,
                                          realtime_placement="inherit"), paced=True, period_ns=1_000_000)
-    try:
-        rt.enter_loop()
-        assert _spinners_of(os.getpid()) == []  # "inherit" pins nothing: no spinner on every CPU
-    finally:
-        rt.close()
+    assert _spinners_while_looping(rt) == []  # "inherit" pins nothing: no spinner on every CPU
     assert "placement pins neither" in rt.report()["applied"]["loop"]["keep_awake_note"]
 
 
@@ -328,12 +331,7 @@ def test_keep_awake_is_not_used_without_a_real_time_policy(sleeper):
     as an equal (autogroups): it could starve the controller, so there is none."""
     cfg = RealtimeConfig(keep_awake=True, gc_freeze=False, loop_cpus=[0], controller_cpus=[0])
     rt = RealtimeSettings(cfg, paced=True, period_ns=1_000_000)
-    rt.place_controller(sleeper.pid)
-    try:
-        rt.enter_loop()
-        assert _spinners_of(os.getpid()) == []
-    finally:
-        rt.close()
+    assert _spinners_while_looping(rt, sleeper) == []
     assert "needs policy fifo or rr" in rt.report()["applied"]["loop"]["keep_awake_note"]
 
 
