@@ -13,18 +13,22 @@ from pathlib import Path
 from tests.conftest import wait_until_controller_running
 
 
-def _hil_run(config: Path, channel: str, out: Path, duration_s: float, clock: str) -> subprocess.Popen[str]:
+def _hil_run(config: Path, channel: str, out: Path, duration_s: float, clock: str,
+             *sets: str) -> subprocess.Popen[str]:
     return subprocess.Popen(
         [sys.executable, "-m", "hil", "run", str(config), "--clock", clock, "--out", str(out),
          "--set", f"scenario.duration_s={duration_s}", "--set", "telemetry.enabled=false",
-         "--set", f"bus.channel='{channel}'"],
+         "--set", f"bus.channel='{channel}'", *(a for s in sets for a in ("--set", s))],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
 def test_a_second_rig_on_the_same_channel_refuses_to_start(rig_config_dir: Path, tmp_path: Path) -> None:
     channel = f"twin-{uuid.uuid4().hex[:8]}"
     # the first rig runs in real time: it is still on the bus however fast lockstep would be here
-    first = _hil_run(rig_config_dir / "s001_pid.toml", channel, tmp_path / "first", 8.0, "realtime")
+    # (a watchdog a loaded machine cannot trip: the second rig's start-up shares the CPUs, and a
+    # host stall of 50-80 ms was seen here; this test is about the bus, not the watchdog)
+    first = _hil_run(rig_config_dir / "s001_pid.toml", channel, tmp_path / "first", 8.0, "realtime",
+                     "watchdog.timeout_periods=2000")
     second = None
     try:
         wait_until_controller_running(tmp_path / "first")
